@@ -1,0 +1,35 @@
+"""python -m bench <command>: linkarm's command line. `python -m bench --help` lists commands."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from bench import cli
+
+# Each command is one module with add_parser(subparsers); list it here once.
+COMMANDS = ("bench.envs_cmd", "bench.parity")
+
+
+def build_parser() -> argparse.ArgumentParser:
+  import importlib
+  parser = argparse.ArgumentParser(prog="python -m bench", description=__doc__)
+  sub = parser.add_subparsers(dest="command", required=True, metavar="command")
+  for module in COMMANDS:
+    importlib.import_module(module).add_parser(sub)
+  return parser
+
+
+def main(argv=None) -> int:
+  args = build_parser().parse_args(argv)
+  try:
+    args.run(args)
+  except (cli.UsageError, ValueError) as e:
+    # Bad input (an unknown name, an out-of-range count, an unreadable results file): one line.
+    print(f"error: {e}", file=sys.stderr)
+    return 2
+  return 0
+
+
+if __name__ == "__main__":
+  sys.exit(main())

@@ -1,0 +1,27 @@
+"""Shared command-line plumbing: the subcommand registry and argument checks."""
+
+from __future__ import annotations
+
+import argparse
+
+
+class UsageError(ValueError):
+  """Bad input from the command line; printed as one line, exit code 2."""
+
+
+def parse_list(text: str, valid, what: str = "name") -> list[str]:
+  items = [x.strip() for x in text.split(",") if x.strip()]
+  bad = [x for x in items if x not in valid]
+  if bad or not items:
+    raise UsageError(f"unknown {what}(s) {bad or text!r}; valid: {', '.join(valid)}")
+  return items
+
+
+def positive_int(text: str) -> int:
+  try:
+    value = int(text)
+  except ValueError:
+    raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from None
+  if value <= 0:
+    raise argparse.ArgumentTypeError(f"must be a positive integer, got {value}")
+  return value

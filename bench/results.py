@@ -1,0 +1,98 @@
+"""Results files: one JSON schema, versioned, written atomically, loaded with clear errors."""
+
+from __future__ import annotations
+
+import datetime
+import importlib.metadata
+import json
+import os
+import platform
+import sys
+import tempfile
+from pathlib import Path
+from typing import Any
+
+import jax
+
+SCHEMA_VERSION = 1
+KINDS = ("run", "speed", "parity")
+PACKAGES = ("jax", "jaxlib", "optax", "flax", "numpy", "mujoco", "mujoco-mjx", "mujoco-warp",
+            "warp-lang", "brax")
+ROOT = Path(__file__).resolve().parent.parent / "results"
+
+
+class ResultsError(ValueError):
+  """A results file that cannot be used; the message says which and why."""
+
+
+def versions() -> dict[str, str]:
+  out = {"python": platform.python_version()}
+  for name in PACKAGES:
+    try:
+      out[name] = importlib.metadata.version(name)
+    except importlib.metadata.PackageNotFoundError:
+      pass
+  return out
+
+
+def device_name() -> str:
+  """The accelerator's name ('NVIDIA H100 80GB HBM3') or 'cpu-<n>cores'."""
+  device = jax.devices()[0]
+  if device.platform == "cpu":
+    return f"cpu-{os.cpu_count()}cores"
+  return getattr(device, "device_kind", device.platform)
+
+
+def card_slug() -> str:
+  return device_name().lower().replace(" ", "-")
+
+
+def provenance() -> dict[str, Any]:
+  return {"device": device_name(), "versions": versions(),
+          "command": " ".join(["python -m bench"] + sys.argv[1:]),
+          "created": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds")}
+
+
+def write_json(path: str | Path, kind: str, payload: dict[str, Any]) -> Path:
+  """Write `payload` (with the schema header) to `path` whole or not at all."""
+  assert kind in KINDS, kind
+  path = Path(path)
+  path.parent.mkdir(parents=True, exist_ok=True)
+  doc = {"schema": SCHEMA_VERSION, "kind": kind, **payload}
+  write_text(path, json.dumps(doc, indent=1, sort_keys=True, allow_nan=False) + "\n")
+  return path
+
+
+def write_text(path: str | Path, text: str | bytes) -> None:
+  """Atomic: write to a temporary file in the same folder, then rename over `path`."""
+  path = Path(path)
+  path.parent.mkdir(parents=True, exist_ok=True)
+  data = text.encode() if isinstance(text, str) else text
+  fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+  try:
+    with os.fdopen(fd, "wb") as f:
+      f.write(data)
+      f.flush()
+      os.fsync(f.fileno())
+    os.replace(tmp, path)
+  except BaseException:
+    os.unlink(tmp)
+    raise
+
+
+def load_json(path: str | Path, kind: str | None = None) -> dict[str, Any]:
+  path = Path(path)
+  try:
+    doc = json.loads(path.read_text())
+  except FileNotFoundError:
+    raise ResultsError(f"{path}: no such results file") from None
+  except (json.JSONDecodeError, UnicodeDecodeError) as e:
+    raise ResultsError(f"{path}: not a valid JSON results file (truncated or corrupt: {e})") from None
+  if not isinstance(doc, dict) or "schema" not in doc or "kind" not in doc:
+    raise ResultsError(f"{path}: not a linkarm results file (no 'schema'/'kind' header)")
+  if doc["schema"] != SCHEMA_VERSION:
+    raise ResultsError(f"{path}: results schema {doc['schema']!r} is not supported; this linkarm "
+                       f"reads schema {SCHEMA_VERSION} (re-run the command that made it)")
+  if kind is not None and doc["kind"] != kind:
+    raise ResultsError(f"{path}: a {doc['kind']!r} results file, expected {kind!r}")
+  return doc

@@ -1,0 +1,39 @@
+"""linkarm's environments: nine planar link-arm tasks behind one Brax-style API.
+
+    env = envs.make("reacher-3", backend="mjx")
+    state = jax.jit(env.reset)(jax.random.key(0))
+    state = jax.jit(env.step)(state, jnp.zeros(env.action_size))
+
+`TASKS` names the nine tasks, `BACKENDS` the physics backends; a family or backend is one file
+that registers itself (envs/reacher.py, envs/backends/mjx.py, ...).
+"""
+
+from __future__ import annotations
+
+# Importing a family or backend module registers it.
+from envs import reacher  # noqa: F401  (this order is the order of TASKS)
+from envs import insert  # noqa: F401,I001
+from envs import grasp  # noqa: F401,I001
+from envs.backends import REGISTRY as _BACKENDS
+from envs.backends import mjx as _mjx, mujoco as _mujoco  # noqa: F401
+from envs.env import LinkArmEnv
+from envs.task import FAMILIES, TaskSpec, parse_task, task_names
+
+TASKS: tuple[str, ...] = task_names()
+BACKENDS: tuple[str, ...] = tuple(_BACKENDS)
+DEFAULT_BACKEND = "mjx"
+
+
+def make(task: str | TaskSpec, backend: str = DEFAULT_BACKEND, **overrides) -> LinkArmEnv:
+  """The env of `task` ("reacher-2" ... "grasp-4" or a TaskSpec) on `backend`; `overrides` set
+  fields of the task spec (episode_length=..., reward_scale=...)."""
+  spec = task if isinstance(task, TaskSpec) else parse_task(task, **overrides)
+  return LinkArmEnv(spec, backend)
+
+
+def available_backends() -> tuple[str, ...]:
+  return tuple(name for name, entry in _BACKENDS.items() if entry.available())
+
+
+__all__ = ["TASKS", "BACKENDS", "FAMILIES", "DEFAULT_BACKEND", "make", "available_backends",
+           "LinkArmEnv", "TaskSpec", "parse_task"]

@@ -1,0 +1,56 @@
+"""Physics backends behind one small protocol.
+
+A backend is one file here that registers a factory `make(mj_model, frame_skip) -> Physics`.
+`Physics.step` advances one control step (frame_skip physics steps) with the controls held; the
+env reads only qpos and qvel back, so observation, reward and success are computed by the same
+code for every backend (a backend never knows the reward).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import importlib.util
+from typing import Any, Callable
+
+import jax
+
+PhysicsState = Any
+
+
+@dataclasses.dataclass(frozen=True)
+class Physics:
+  init: Callable[[jax.Array, jax.Array], PhysicsState]   # (qpos, qvel) -> state
+  step: Callable[[PhysicsState, jax.Array], PhysicsState]  # (state, ctrl) -> state
+  qpos: Callable[[PhysicsState], jax.Array]
+  qvel: Callable[[PhysicsState], jax.Array]
+
+
+@dataclasses.dataclass(frozen=True)
+class BackendEntry:
+  name: str
+  make: Callable[..., Physics]
+  requires: tuple[str, ...]   # importable modules it needs
+  description: str
+
+  def available(self) -> bool:
+    return all(importlib.util.find_spec(m) is not None for m in self.requires)
+
+
+REGISTRY: dict[str, BackendEntry] = {}
+
+
+def register_backend(name: str, requires: tuple[str, ...], description: str):
+  def register(make):
+    REGISTRY[name] = BackendEntry(name, make, requires, description)
+    return make
+  return register
+
+
+def get(name: str) -> BackendEntry:
+  if name not in REGISTRY:
+    raise ValueError(f"unknown backend {name!r}; valid backends: {', '.join(REGISTRY)}")
+  entry = REGISTRY[name]
+  if not entry.available():
+    raise ValueError(f"backend {name!r} needs the package(s) {', '.join(entry.requires)}, "
+                     f"which are not installed here; pip install them or choose another backend")
+  return entry

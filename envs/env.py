@@ -1,0 +1,80 @@
+"""The env that joins a task spec and a physics backend, as a `brax.envs.base.Env`."""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+import mujoco
+from brax.envs.base import Env, State
+
+from envs import backends
+from envs.arm import FRAME_SKIP
+from envs.task import TaskSpec
+
+
+class LinkArmEnv(Env):
+  """reset/step are pure and jit/vmap-able (the `mujoco` backend through a host callback).
+
+  `done` is 1 on success or when `episode_length` control steps have passed (`info["elapsed"]`
+  counts them; Brax's EpisodeWrapper keeps its own `info["steps"]`); in the latter case
+  `info["truncation"]` is 1 as in Brax's EpisodeWrapper, so a trainer can bootstrap through a time
+  limit but not through a success. `metrics` holds `success`, `distance` and `nonfinite` (1 when
+  the physics state holds a NaN or Inf).
+  """
+
+  def __init__(self, task: TaskSpec, backend: str = "mjx"):
+    self.task = task
+    self.backend_name = backends.get(backend).name
+    self.mj_model = mujoco.MjModel.from_xml_string(task.mjcf())
+    self.physics = backends.get(backend).make(self.mj_model, FRAME_SKIP)
+
+  @property
+  def observation_size(self) -> int:
+    return self.task.observation_size
+
+  @property
+  def action_size(self) -> int:
+    return self.task.action_size
+
+  @property
+  def backend(self) -> str:
+    return self.backend_name
+
+  def reset(self, rng: jax.Array) -> State:
+    qpos, qvel = self.task.initial_state(rng)
+    pipeline_state = self.physics.init(qpos, qvel)
+    _, _, distance = self.task.reward(qpos, qvel)
+    zero = jnp.zeros(())
+    metrics = {"success": zero, "distance": distance, "nonfinite": zero}
+    info = {"elapsed": jnp.zeros((), jnp.int32), "truncation": zero}
+    return State(pipeline_state, self.task.observe(qpos, qvel), zero, zero, metrics, info)
+
+  def step(self, state: State, action: jax.Array) -> State:
+    action = jnp.asarray(action)
+    if action.shape != (self.action_size,) or not jnp.issubdtype(action.dtype, jnp.floating):
+      raise ValueError(
+          f"{self.task.name}: step expects a float action of shape ({self.action_size},), got "
+          f"{action.dtype} {action.shape}; vmap the env for batches")
+    pipeline_state = self.physics.step(state.pipeline_state, jnp.clip(action, -1.0, 1.0))
+    qpos, qvel = self.physics.qpos(pipeline_state), self.physics.qvel(pipeline_state)
+    reward, success, distance = self.task.reward(qpos, qvel)
+    elapsed = state.info["elapsed"] + 1
+    out_of_time = elapsed >= self.task.episode_length
+    nonfinite = ~(jnp.isfinite(qpos).all() & jnp.isfinite(qvel).all())
+    done = success | out_of_time
+    # Update, not replace, the dicts: Brax's wrappers keep their own entries in them.
+    metrics = {**state.metrics, "success": success.astype(jnp.float32), "distance": distance,
+               "nonfinite": nonfinite.astype(jnp.float32)}
+    info = {**state.info, "elapsed": elapsed,
+            "truncation": (out_of_time & ~success).astype(jnp.float32)}
+    return state.replace(pipeline_state=pipeline_state, obs=self.task.observe(qpos, qvel),
+                         reward=reward, done=done.astype(jnp.float32), metrics=metrics, info=info)
+
+
+def rollout(env: Env, state: State, actions: jax.Array) -> State:
+  """Step `env` through `actions` ([T, action_size]) from `state`; the states stacked over T.
+  No auto-reset: steps after `done` keep stepping the physics (what a parity check wants)."""
+  def one(s, a):
+    s = env.step(s, a)
+    return s, s
+  return jax.lax.scan(one, state, actions)[1]

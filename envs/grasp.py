@@ -1,0 +1,100 @@
+"""grasp-N: close a two-finger gripper on a ball and carry it to a goal.
+
+The last link ends in a palm with two fingers 4 cm long pointing along the link: one fixed at
+local y = +2.5 cm and one on a slide joint (0 to 3 cm towards the other), driven by one extra
+motor (1 N at |ctrl| = 1). Open, the fingers leave 4 cm between them; the ball is 3 cm across,
+so it fits only when the gripper comes at it head on (the "appropriate approach angle").
+The ball (1.5 cm radius, about 14 g) slides in the plane on two slide joints with 0.5 N*s/m of
+damping, standing in for friction with the table; arm, palm and fingers collide with it.
+
+At reset the arm points away from the ball: base angle uniform on [2pi/3, 4pi/3], other joints
+uniform on [-0.5, 0.5] rad; the gripper is open and the ball rests at (0.25, 0). Goal: (0, 0.25).
+Reward: -k * |ball - goal| + 1 on success. Success: the ball is within 3 cm of the goal and held,
+that is between the fingers (0 < local x < 4.5 cm, |local y| < 2.5 cm in the palm's frame) with
+the sliding finger closed by at least 5 mm. Extras: ball (x, y), ball velocity (vx, vy),
+fingertip-to-ball (dx, dy), finger slide position and velocity.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import jax
+import jax.numpy as jnp
+
+from envs.arm import scene
+from envs.task import TaskSpec, register_family
+
+BALL_START = (0.25, 0.0)
+BALL_RADIUS = 0.015
+HALF_WIDTH = 0.025     # m, finger offset from the link's axis
+FINGER_LENGTH = 0.04
+FINGER_RADIUS = 0.005
+FINGER_TRAVEL = 0.03
+HOLD_CLOSURE = 0.005   # m of finger travel that counts as squeezing
+
+
+@register_family("grasp")
+@dataclasses.dataclass(frozen=True)
+class GraspSpec(TaskSpec):
+  episode_length: int = 200
+  success_radius: float = 0.03
+  n_extras = 8
+  n_extra_actions = 1
+
+  @property
+  def target(self):
+    return (0.0, 0.25)
+
+  def mjcf(self) -> str:
+    length, w, f, r = self.arm.link_length, HALF_WIDTH, FINGER_LENGTH, FINGER_RADIUS
+    gripper = f"""
+<geom name="palm" type="capsule" fromto="{length} {-w} 0 {length} {w} 0" size="{r}" contype="1" conaffinity="0"/>
+<geom name="finger_fixed" type="capsule" fromto="{length} {w} 0 {length + f} {w} 0" size="{r}" contype="1" conaffinity="0"/>
+<body name="finger" pos="{length} {-w} 0">
+  <joint name="finger" type="slide" axis="0 1 0" range="0 {FINGER_TRAVEL}"/>
+  <geom name="finger_slide" type="capsule" fromto="0 0 0 {f} 0 0" size="{r}" contype="1" conaffinity="0"/>
+</body>"""
+    bx, by = BALL_START
+    ball = f"""
+<body name="ball" pos="{bx} {by} 0">
+  <joint name="ball_x" type="slide" axis="1 0 0" damping="0.5"/>
+  <joint name="ball_y" type="slide" axis="0 1 0" damping="0.5"/>
+  <geom name="ball" type="sphere" size="{BALL_RADIUS}" contype="0" conaffinity="1" rgba="0.9 0.6 0.1 1"/>
+</body>"""
+    x, y = self.target
+    world = self.arm.mjcf(tip=gripper, collide=True) + ball + (
+        f'<site name="target" pos="{x} {y} 0" size="{self.success_radius}" rgba="0.9 0.2 0.2 0.6"/>')
+    motor = '<motor name="gripper" joint="finger" gear="1" ctrlrange="-1 1"/>'
+    return scene(self.arm, world, actuators=motor, name=self.name)
+
+  # qpos: N arm angles, the finger slide, the ball's (x, y) offset from BALL_START.
+  def ball(self, qpos):
+    return jnp.asarray(BALL_START) + qpos[self.n_links + 1: self.n_links + 3]
+
+  def initial_state(self, key):
+    k0, k1 = jax.random.split(key)
+    base = jax.random.uniform(k0, (1,), minval=2 / 3 * jnp.pi, maxval=4 / 3 * jnp.pi)
+    rest = jax.random.uniform(k1, (self.n_links - 1,), minval=-0.5, maxval=0.5)
+    qpos = jnp.concatenate([base, rest, jnp.zeros(3)])
+    return qpos, jnp.zeros(self.n_links + 3)
+
+  def effector(self, qpos):
+    return self.ball(qpos)
+
+  def held(self, qpos):
+    tip, heading = self.tip(qpos)
+    dx, dy = self.ball(qpos) - tip
+    c, s = jnp.cos(heading), jnp.sin(heading)
+    local_x, local_y = c * dx + s * dy, -s * dx + c * dy
+    between = (local_x > 0) & (local_x < FINGER_LENGTH + BALL_RADIUS / 3) & (jnp.abs(local_y) < HALF_WIDTH)
+    return between & (qpos[self.n_links] > HOLD_CLOSURE)
+
+  def success(self, qpos, qvel, distance):
+    return (distance < self.success_radius) & self.held(qpos)
+
+  def extras(self, qpos, qvel):
+    n = self.n_links
+    ball = self.ball(qpos)
+    return jnp.concatenate([
+        ball, qvel[n + 1: n + 3], ball - self.tip(qpos)[0], qpos[n: n + 1], qvel[n: n + 1]])

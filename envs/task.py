@@ -1,0 +1,138 @@
+"""What every link-arm task shares: the spec, the observation, the reward, the family registry.
+
+A family (reacher, insert, grasp) is one file that subclasses `TaskSpec` and decorates it with
+`@register_family("name")`. Its task names are "<family>-<links>" for 2 to 4 links.
+
+The observation of an N-link task is, in this order (Fig. 3 of the paper):
+  N joint slots of (cos angle, sin angle, angular velocity),
+  the target (x, y), the fingertip-to-target vector (dx, dy, distance),
+  the family's extras.
+Everything after the joint slots is "the tail"; its size depends on the family only, which is
+what lets `envs.layout` align the tasks of one family in a shared 4-link layout.
+"""
+
+from __future__ import annotations
+
+import abc
+import dataclasses
+from typing import ClassVar
+
+import jax
+import jax.numpy as jnp
+
+from envs.arm import FRAME_SKIP, MAX_LINKS, MIN_LINKS, TIMESTEP, ArmSpec
+
+JOINT_SLOT = 3  # cos, sin, velocity
+FAMILIES: dict[str, type["TaskSpec"]] = {}
+
+
+def register_family(name: str):
+  def register(cls):
+    cls.family = name
+    FAMILIES[name] = cls
+    return cls
+  return register
+
+
+@dataclasses.dataclass(frozen=True)
+class TaskSpec(abc.ABC):
+  """One task: a family's scene around an N-link arm. Frozen, hashable, static under jit."""
+  n_links: int
+  episode_length: int = 100      # control steps of FRAME_SKIP * TIMESTEP s each
+  reward_scale: float = 1.0      # k in reward = -k * distance (per m) + 1 on success
+  success_radius: float = 0.02   # m
+  family: ClassVar[str] = ""
+  n_extras: ClassVar[int] = 0         # size of the family's observation extras
+  n_extra_actions: ClassVar[int] = 0  # actuators beyond the N joint motors (the gripper)
+
+  def __post_init__(self):
+    if not MIN_LINKS <= self.n_links <= MAX_LINKS:
+      raise ValueError(
+          f"{self.family}-{self.n_links}: link count {self.n_links} is out of range; "
+          f"valid link counts are {MIN_LINKS} to {MAX_LINKS}")
+    if self.episode_length <= 0:
+      raise ValueError(f"episode_length must be positive, got {self.episode_length}")
+
+  # --- what a family defines -------------------------------------------------------------------
+  @property
+  @abc.abstractmethod
+  def target(self) -> tuple[float, float]:
+    """The goal point (m), the same for every link count of the family."""
+
+  @abc.abstractmethod
+  def mjcf(self) -> str:
+    """The whole MJCF model. Arm joints come first in qpos/qvel/ctrl, in link order."""
+
+  @abc.abstractmethod
+  def initial_state(self, key: jax.Array) -> tuple[jax.Array, jax.Array]:
+    """Random (qpos, qvel) at reset."""
+
+  def extras(self, qpos: jax.Array, qvel: jax.Array) -> jax.Array:
+    return jnp.zeros((0,))
+
+  def effector(self, qpos: jax.Array) -> jax.Array:
+    """The point whose distance to the target is rewarded: the fingertip by default."""
+    return self.tip(qpos)[0]
+
+  def success(self, qpos: jax.Array, qvel: jax.Array, distance: jax.Array) -> jax.Array:
+    return distance < self.success_radius
+
+  # --- shared by every family ------------------------------------------------------------------
+  @property
+  def name(self) -> str:
+    return f"{self.family}-{self.n_links}"
+
+  @property
+  def arm(self) -> ArmSpec:
+    return ArmSpec(self.n_links)
+
+  @property
+  def control_dt(self) -> float:
+    return TIMESTEP * FRAME_SKIP
+
+  @property
+  def tail_size(self) -> int:
+    return 5 + self.n_extras
+
+  @property
+  def observation_size(self) -> int:
+    return JOINT_SLOT * self.n_links + self.tail_size
+
+  @property
+  def action_size(self) -> int:
+    return self.n_links + self.n_extra_actions
+
+  def tip(self, qpos: jax.Array) -> tuple[jax.Array, jax.Array]:
+    """The fingertip (x, y) and the last link's heading, by forward kinematics of qpos."""
+    return self.arm.tip_pose(qpos[: self.n_links])
+
+  def observe(self, qpos: jax.Array, qvel: jax.Array) -> jax.Array:
+    angles, velocities = qpos[: self.n_links], qvel[: self.n_links]
+    joints = jnp.stack([jnp.cos(angles), jnp.sin(angles), velocities], axis=-1).reshape(-1)
+    target = jnp.asarray(self.target)
+    to_target = target - self.tip(qpos)[0]
+    return jnp.concatenate([
+        joints, target, to_target, jnp.linalg.norm(to_target)[None], self.extras(qpos, qvel)])
+
+  def reward(self, qpos: jax.Array, qvel: jax.Array) -> tuple[jax.Array, jax.Array, jax.Array]:
+    """(reward, success, distance): reward = -k * distance + 1 on the step that succeeds."""
+    distance = jnp.linalg.norm(jnp.asarray(self.target) - self.effector(qpos))
+    success = self.success(qpos, qvel, distance)
+    return -self.reward_scale * distance + success.astype(jnp.float32), success, distance
+
+
+def parse_task(name: str, **overrides) -> TaskSpec:
+  """'reacher-3' -> the ReacherSpec of 3 links. Errors name the valid choices."""
+  family, _, links = name.rpartition("-")
+  if family not in FAMILIES or not links.isdigit():
+    raise ValueError(f"unknown task {name!r}; valid tasks: {', '.join(task_names())}")
+  fields = {f.name for f in dataclasses.fields(FAMILIES[family])} - {"n_links"}
+  unknown = set(overrides) - fields
+  if unknown:
+    raise ValueError(f"unknown task option(s) {sorted(unknown)} for {family}; "
+                     f"valid options: {sorted(fields)}")
+  return FAMILIES[family](int(links), **overrides)
+
+
+def task_names() -> tuple[str, ...]:
+  return tuple(f"{f}-{n}" for f in FAMILIES for n in range(MIN_LINKS, MAX_LINKS + 1))

@@ -1,0 +1,51 @@
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+from brax.envs.base import Env, State
+from brax.envs.wrappers import training
+
+import envs
+
+
+@pytest.fixture(scope="module")
+def env():
+  return envs.make("reacher-2", backend="mujoco", episode_length=5)
+
+
+def test_is_a_brax_env(env):
+  assert isinstance(env, Env)
+  assert env.observation_size == 11 and env.action_size == 2
+  assert env.mj_model.nu == 2 and env.backend == "mujoco"
+
+
+def test_episode_ends_at_the_step_limit_with_truncation(env):
+  state = jax.jit(env.reset)(jax.random.key(0))
+  assert isinstance(state, State) and set(state.metrics) >= {"success", "distance", "nonfinite"}
+  step = jax.jit(env.step)
+  for k in range(5):
+    assert float(state.done) == 0.0
+    state = step(state, jnp.zeros(2))
+  assert float(state.done) == 1.0 and float(state.info["truncation"]) == 1.0
+
+
+def test_brax_wrappers_vmap_and_autoreset(env):
+  wrapped = training.wrap(env, episode_length=5)
+  # Brax's wrappers read the batch shape off raw uint32 keys (PRNGKey), not typed keys.
+  state = jax.jit(wrapped.reset)(jax.random.split(jax.random.PRNGKey(0), 3))
+  step = jax.jit(wrapped.step)
+  for _ in range(7):
+    state = step(state, jnp.zeros((3, 2)))
+  assert state.obs.shape == (3, 11) and np.all(np.isfinite(state.obs))
+
+
+@pytest.mark.parametrize("action", [jnp.zeros(3), jnp.zeros((1, 2)), jnp.zeros(2, jnp.int32)])
+def test_wrong_action_shape_or_dtype_is_a_value_error(env, action):
+  state = env.reset(jax.random.key(0))
+  with pytest.raises(ValueError, match=r"shape \(2,\)"):
+    env.step(state, action)
+
+
+def test_same_key_same_episode(env):
+  run = jax.jit(lambda k: env.step(env.reset(k), jnp.ones(2)).obs)
+  np.testing.assert_array_equal(run(jax.random.key(4)), run(jax.random.key(4)))

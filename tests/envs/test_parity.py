@@ -1,0 +1,39 @@
+"""MJX (impl=jax) against MuJoCo C, one test per task, from the same states and actions.
+
+Tolerances: MJX runs in float32, MuJoCo C in float64 (its state is rounded to float32 at each
+control step, as the env hands it back). Without contacts the two differ only by float32
+rounding, ~1e-7 rad per step, which the damped arm does not amplify: over 150 control steps
+(3 s) we measured <= 3e-6 rad, so 1e-4 leaves a 30x margin and still catches any modelling
+difference (a wrong timestep, gear or damping shows up at 1e-2 within 10 steps). With contacts
+(the insert wall, the grasp ball; the "sweep" rollouts drive the arm into them) both use the same
+soft-contact model and Newton solver, but MJX runs a fixed iteration budget and its collision
+routines differ in float rounding, so the error is allowed to be 10x larger; we measured
+<= 1.1e-5, and a contact modelled differently (margin, friction, solref) shows up at >1e-2.
+"""
+
+import numpy as np
+import pytest
+
+import envs
+from bench import parity
+
+STEPS = 150
+TOLERANCE = {"reacher": 1e-4, "insert": 1e-3, "grasp": 1e-3}
+
+
+@pytest.mark.parametrize("task", envs.TASKS)
+def test_mjx_matches_mujoco(task):
+  row = parity.compare(task, "mjx", steps=STEPS)
+  assert row["nonfinite_steps"] == 0
+  assert row["max_error"] < TOLERANCE[task.split("-")[0]], row
+
+
+def test_sweep_really_makes_contact():
+  """The sweep scenario must move the ball (grasp) and stop at the wall (insert)."""
+  grasp = parity.trajectory("grasp-2", "mujoco", STEPS)
+  ball = grasp[2:, -1, 3:5]                      # sweep rollouts, last step, ball offset
+  assert np.abs(ball).max() > 0.05
+  insert = parity.trajectory("insert-2", "mujoco", STEPS)
+  free = parity.trajectory("reacher-2", "mujoco", STEPS)
+  # Same start and motor command: the free arm swings past where the wall stops the insert arm.
+  assert np.abs(insert[2:, :, 0] - free[2:, :, 0]).max() > 0.1

@@ -1,0 +1,91 @@
+import jax
+import jax.numpy as jnp
+import mujoco
+import numpy as np
+import pytest
+
+import envs
+from envs.arm import ArmSpec
+
+
+def test_nine_tasks_in_family_order():
+  assert envs.TASKS == tuple(f"{f}-{n}" for f in ("reacher", "insert", "grasp") for n in (2, 3, 4))
+
+
+@pytest.mark.parametrize("links", [0, 1, 5, 7])
+def test_link_count_out_of_range_names_the_range(links):
+  with pytest.raises(ValueError, match="2 to 4"):
+    envs.parse_task(f"reacher-{links}")
+  with pytest.raises(ValueError, match="2 to 4"):
+    ArmSpec(links)
+
+
+@pytest.mark.parametrize("name", ["pusher-2", "reacher", "reacher-x", ""])
+def test_unknown_task_lists_valid_names(name):
+  with pytest.raises(ValueError, match="valid tasks: reacher-2"):
+    envs.make(name)
+
+
+def test_unknown_backend_lists_valid_names():
+  with pytest.raises(ValueError, match="valid backends: mjx"):
+    envs.make("reacher-2", backend="physx")
+
+
+def test_unknown_override_lists_valid_options():
+  with pytest.raises(ValueError, match="episode_length"):
+    envs.make("reacher-2", backend="mujoco", episode_lenght=5)
+
+
+@pytest.mark.parametrize("name", envs.TASKS)
+def test_mjcf_compiles_with_equal_reach_split_evenly(name):
+  task = envs.parse_task(name)
+  model = mujoco.MjModel.from_xml_string(task.mjcf())
+  n = task.n_links
+  assert model.nu == task.action_size
+  lengths = [model.geom(f"link{i}").size[1] * 2 for i in range(n)]   # capsule half-length
+  np.testing.assert_allclose(lengths, [0.4 / n] * n, rtol=1e-6)
+  # Arm joints come first, as the observation and the action layout assume.
+  assert [model.joint(i).name for i in range(n)] == [f"joint{i}" for i in range(n)]
+
+
+@pytest.mark.parametrize("name", envs.TASKS)
+def test_forward_kinematics_matches_mujoco(name):
+  """The env computes the fingertip analytically; it must be MuJoCo's 'tip' site."""
+  task = envs.parse_task(name)
+  model = mujoco.MjModel.from_xml_string(task.mjcf())
+  data = mujoco.MjData(model)
+  for seed in range(3):
+    qpos, _ = task.initial_state(jax.random.key(seed))
+    data.qpos[:] = np.asarray(qpos)
+    mujoco.mj_forward(model, data)
+    np.testing.assert_allclose(np.asarray(task.tip(qpos)[0]), data.site("tip").xpos[:2], atol=1e-6)
+
+
+def test_targets_shared_within_a_family():
+  for family in ("reacher", "insert", "grasp"):
+    targets = {envs.parse_task(f"{family}-{n}").target for n in (2, 3, 4)}
+    assert len(targets) == 1
+
+
+def test_reward_is_minus_k_distance_plus_one_on_success():
+  task = envs.parse_task("reacher-2", reward_scale=2.0)
+  stretched = jnp.zeros(2)              # tip at (0.4, 0), target at (0.38, 0): 2 cm off
+  reward, success, distance = task.reward(stretched, jnp.zeros(2))
+  np.testing.assert_allclose(distance, 0.02, atol=1e-6)
+  # 0.02 is not < 0.02: not yet a success
+  assert not bool(success)
+  folded = jnp.array([0.0, 0.3])
+  _, _, d = task.reward(folded, jnp.zeros(2))
+  reach_it = jnp.array([0.0, 0.0]) + jnp.array([-0.001, 0.002])
+  r, s, d2 = task.reward(reach_it, jnp.zeros(2))
+  assert bool(s) and float(d2) < 0.02
+  np.testing.assert_allclose(r, -2.0 * d2 + 1.0, rtol=1e-6)
+  assert float(d) > 0.02
+
+
+def test_grasp_success_needs_the_ball_held():
+  task = envs.parse_task("grasp-2")
+  # Ball moved onto the goal but the gripper is far away: not a success.
+  qpos = jnp.array([np.pi, 0.0, 0.02, -0.25, 0.25])
+  _, success, distance = task.reward(qpos, jnp.zeros(5))
+  assert float(distance) < 1e-6 and not bool(success)
