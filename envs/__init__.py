@@ -10,6 +10,8 @@ that registers itself (envs/reacher.py, envs/backends/mjx.py, ...).
 
 from __future__ import annotations
 
+import functools
+
 # Importing a family or backend module registers it.
 from envs import reacher  # noqa: F401  (this order is the order of TASKS)
 from envs import insert  # noqa: F401,I001
@@ -28,6 +30,13 @@ def make(task: str | TaskSpec, backend: str = DEFAULT_BACKEND, **overrides) -> L
   """The env of `task` ("reacher-2" ... "grasp-4" or a TaskSpec) on `backend`; `overrides` set
   fields of the task spec (episode_length=..., reward_scale=...)."""
   spec = task if isinstance(task, TaskSpec) else parse_task(task, **overrides)
+  return _make(spec, backend)
+
+
+@functools.lru_cache(maxsize=None)
+def _make(spec: TaskSpec, backend: str) -> LinkArmEnv:
+  # An env is pure functions of a frozen spec, so one per (spec, backend) is shared: programs
+  # that use the same env then reuse its traced physics.
   return LinkArmEnv(spec, backend)
 
 

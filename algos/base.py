@@ -1,0 +1,96 @@
+"""What an algorithm is, and the per-task actor-critic pieces they all share.
+
+An algorithm is one file that defines an `Algorithm` subclass and registers it with
+`@register("name")`. It owns its parameters (a pytree), the policy each task acts with, and
+its loss; the trainer (algos/train.py) owns rollouts, the optimiser, seeds and logging.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Any
+
+import flax.struct
+import jax
+import jax.numpy as jnp
+
+from algos import core, nets
+from algos.config import Config
+from envs import layout
+from envs.task import TaskSpec
+
+ALGOS: dict[str, type["Algorithm"]] = {}
+
+
+def register(name: str):
+  def wrap(cls):
+    cls.name = name
+    ALGOS[name] = cls
+    return cls
+  return wrap
+
+
+@flax.struct.dataclass
+class Batch:
+  """One update's experience of one task, time-major: [T, E, ...]; obs has T + 1 steps."""
+  obs: jax.Array          # [T+1, E, obs_size]: s_0 ... s_T
+  actions: jax.Array      # [T, E, action_size] (before clipping to the control range)
+  rewards: jax.Array      # [T, E]
+  terminated: jax.Array   # [T, E]: 1 when s_{t+1} is a success
+  valid: jax.Array        # [T, E]: 1 for the transitions of the episode (before it ended)
+
+
+@dataclasses.dataclass(frozen=True)
+class Algorithm:
+  config: Config
+  tasks: tuple[TaskSpec, ...]
+  name = ""
+
+  # --- what an algorithm defines ---------------------------------------------------------------
+  def init(self, key: jax.Array) -> Any:
+    raise NotImplementedError
+
+  def policy(self, params, i: int, obs: jax.Array) -> tuple[jax.Array, jax.Array]:
+    """(mean, log_std) of task i's Gaussian policy over its own actions."""
+    raise NotImplementedError
+
+  def loss(self, params, batches: tuple[Batch, ...]) -> tuple[jax.Array, dict]:
+    raise NotImplementedError
+
+  # --- shared pieces -----------------------------------------------------------------------------
+  def actor_net(self, task: TaskSpec, log_std_offset: float = 0.0) -> nets.GaussianPolicy:
+    c = self.config
+    return nets.GaussianPolicy(task.action_size, c.hidden, c.init_log_std + log_std_offset)
+
+  def critic_net(self) -> nets.Value:
+    return nets.Value(self.config.hidden)
+
+  def init_actor_critic(self, key, task: TaskSpec, **actor_kwargs) -> dict:
+    k_actor, k_critic = jax.random.split(key)
+    obs = jnp.zeros(task.observation_size)
+    return {"actor": self.actor_net(task, **actor_kwargs).init(k_actor, obs),
+            "critic": self.critic_net().init(k_critic, obs)}
+
+  def td(self, critic_params, obs, batch: Batch):
+    """Values V(s_0..s_T) [T+1, E] and the n-step (advantage, target) [T, E] of one critic."""
+    values = self.critic_net().apply(critic_params, obs)
+    adv, target = jax.vmap(
+        lambda r, v, d: core.advantages(r, v, d, self.config.n_step, self.config.gamma),
+        in_axes=1, out_axes=1)(batch.rewards, values, batch.terminated)
+    return values, adv, target
+
+  def critic_loss(self, values, target, batch: Batch):
+    """Eq. 5/12 as a mean over the episode's steps (Adam makes sum and mean equivalent)."""
+    return core.masked_mean((values[:-1] - target) ** 2, batch.valid)
+
+  def actor_loss(self, i: int, params, batch: Batch, advantage):
+    """Eq. 11: -A * log pi(a|s), plus the optional entropy bonus. Returns (loss, entropy)."""
+    mean, log_std = self.policy(params, i, batch.obs[:-1])
+    logp = nets.log_prob(mean, log_std, batch.actions)
+    ent = nets.entropy(log_std)
+    loss = -core.masked_mean(jax.lax.stop_gradient(advantage) * logp
+                             + self.config.entropy_coef * ent, batch.valid)
+    return loss, core.masked_mean(ent, batch.valid)
+
+  def padded(self, i: int, obs):
+    return layout.pad_observation(self.tasks[i], obs)

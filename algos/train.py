@@ -1,0 +1,145 @@
+"""One compiled training program: updates in `lax.scan`, seeds in `vmap`, tasks as a tuple.
+
+    trainer = Trainer(config, ("mtac", "a2c"), ("reacher-2", "reacher-3", "reacher-4"))
+    state = trainer.init(jax.random.key(0))      # one TrainState per seed, stacked on axis 0
+    state, logs = trainer.run_chunk(state)       # config.chunk updates of every seed, one jit
+
+Several algorithms can share a program: they keep separate parameters and optimiser states
+and separate env randomness, but their episodes are stepped as one batch, so the physics of a
+task is compiled once for all of them (compiling MJX dominates a short run on a CPU) and the
+batch on a GPU is larger. One Adam over disjoint parameters is exactly one Adam per algorithm.
+
+Each update, every task plays `num_envs` whole episodes from reset per algorithm and seed
+(`num_envs = 1` is the paper's Algorithm 1), then every network takes one Adam step on its
+algorithm's loss. Env steps are counted as transitions inside episodes (`steps`); an episode
+that succeeds early stops counting, while the batch's physics runs on to the step limit.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Any
+
+import flax.struct
+import jax
+import jax.numpy as jnp
+import optax
+
+import algos
+import envs
+from algos import nets
+from algos.base import Batch
+from algos.config import Config
+
+
+@flax.struct.dataclass
+class TrainState:
+  params: Any            # a tuple: one pytree per algorithm
+  opt_state: Any         # a tuple: one Adam state per algorithm
+  key: jax.Array
+  update: jax.Array      # updates done so far
+  failure: jax.Array     # per algorithm: first update (1-based) that went non-finite, 0 if none
+
+
+@dataclasses.dataclass(frozen=True)
+class Trainer:
+  config: Config
+  algo_names: tuple[str, ...]
+  task_names: tuple[str, ...]
+  backend: str = envs.DEFAULT_BACKEND
+
+  def __post_init__(self):
+    if not self.algo_names or not self.task_names:
+      raise ValueError("a trainer needs at least one algorithm and one task")
+    set_ = lambda k, v: object.__setattr__(self, k, v)
+    set_("envs", tuple(envs.make(t, backend=self.backend) for t in self.task_names))
+    specs = [e.task for e in self.envs]
+    set_("algos", tuple(algos.make(a, self.config, specs) for a in self.algo_names))
+    set_("optimizer", optax.adam(self.config.learning_rate))
+    set_("run_chunk", jax.jit(self._run_chunk, donate_argnums=0))
+
+  def init(self, key: jax.Array) -> TrainState:
+    """Independent seeds from one key: one TrainState per seed, stacked on axis 0."""
+    def one(k):
+      k_run, *k_algos = jax.random.split(k, len(self.algos) + 1)
+      params = tuple(a.init(ka) for a, ka in zip(self.algos, k_algos))
+      zeros = jnp.zeros(len(self.algos), jnp.int32)
+      opt_state = tuple(self.optimizer.init(p) for p in params)
+      return TrainState(params, opt_state, k_run, jnp.zeros((), jnp.int32), zeros)
+    return jax.jit(jax.vmap(one))(jax.random.split(key, self.config.seeds))
+
+  # --- one update --------------------------------------------------------------------------------
+  def _episodes(self, params, i: int, key) -> tuple[tuple[Batch, ...], tuple[dict, ...]]:
+    """num_envs episodes of task i for every algorithm, stepped as one batch of A * E worlds."""
+    env, A, E = self.envs[i], len(self.algos), self.config.num_envs
+    k_reset, k_act = jax.random.split(key)
+    state = jax.vmap(env.reset)(jax.random.split(k_reset, A * E))
+
+    def act(k, obs):  # obs [A*E, o] -> actions [A*E, a], each algorithm on its own slice
+      obs = obs.reshape(A, E, -1)
+      keys = jax.random.split(k, A)
+      return jnp.concatenate([nets.sample(keys[a], *algo.policy(params[a], i, obs[a]))
+                              for a, algo in enumerate(self.algos)])
+
+    def step(carry, k):
+      state, alive = carry
+      action = act(k, state.obs)
+      nxt = jax.vmap(env.step)(state, action)
+      out = (state.obs, action, nxt.reward, nxt.done * (1 - nxt.info["truncation"]), alive,
+             nxt.metrics["success"], nxt.metrics["nonfinite"])
+      return (nxt, alive * (1 - nxt.done)), out
+
+    (last, _), traj = jax.lax.scan(step, (state, jnp.ones(A * E)),
+                                   jax.random.split(k_act, env.task.episode_length))
+    obs, actions, rewards, terminated, valid, success, nonfinite = (
+        x.reshape(x.shape[0], A, E, *x.shape[2:]) for x in traj)
+    last_obs = last.obs.reshape(A, E, -1)
+    batches, logs = [], []
+    for a in range(A):
+      batches.append(Batch(jnp.concatenate([obs[:, a], last_obs[None, a]]), actions[:, a],
+                           rewards[:, a], terminated[:, a], valid[:, a]))
+      v = valid[:, a]
+      logs.append({"return": (rewards[:, a] * v).sum(0).mean(),
+                   "success": (success[:, a] * v).max(0).mean(),
+                   "steps": v.sum(),
+                   "nonfinite": jnp.maximum((nonfinite[:, a] * v).max(),
+                                            (~jnp.isfinite(rewards[:, a] * v)).any())})
+    return tuple(batches), tuple(logs)
+
+  def _update(self, state: TrainState, _):
+    key, *task_keys = jax.random.split(state.key, len(self.envs) + 1)
+    # per_task[i] = (batches per algorithm, logs per algorithm)
+    per_task = [self._episodes(state.params, i, k) for i, k in enumerate(task_keys)]
+
+    def total_loss(params):
+      losses = tuple(algo.loss(params[a], tuple(b[a] for b, _ in per_task))
+                     for a, algo in enumerate(self.algos))
+      return sum(l for l, _ in losses), losses
+
+    grads, losses = jax.grad(total_loss, has_aux=True)(state.params)
+    # NaN guard, per algorithm: a non-finite physics state, reward, loss or gradient freezes
+    # that algorithm's parameters at their last finite values and records the update (1-based).
+    finite = jnp.stack([
+        jnp.isfinite(losses[a][0])
+        & jnp.all(jnp.stack([jnp.isfinite(g).all() for g in jax.tree.leaves(grads[a])]))
+        & ~jnp.any(jnp.stack([logs[a]["nonfinite"] > 0 for _, logs in per_task]))
+        for a in range(len(self.algos))])
+    update = state.update + 1
+    failure = jnp.where((state.failure == 0) & ~finite, update, state.failure)
+    params, opt_state = [], []
+    for a in range(len(self.algos)):
+      updates, opt = self.optimizer.update(grads[a], state.opt_state[a], state.params[a])
+      new = (optax.apply_updates(state.params[a], updates), opt)
+      old = (state.params[a], state.opt_state[a])
+      p, o = jax.tree.map(lambda n, o: jnp.where(failure[a] == 0, n, o), new, old)
+      params.append(p), opt_state.append(o)
+    params, opt_state = tuple(params), tuple(opt_state)
+    logs = tuple({"tasks": tuple(logs[a] for _, logs in per_task),
+                  "loss": jnp.where(finite[a], losses[a][0], jnp.nan)}
+                 for a in range(len(self.algos)))
+    return TrainState(params, opt_state, key, update, failure), logs
+
+  def _run_chunk(self, state: TrainState, updates: int | None = None):
+    """`config.chunk` updates for every seed; logs stacked as [seeds, updates, ...]."""
+    n = self.config.chunk if updates is None else updates
+    return jax.vmap(lambda s: jax.lax.scan(self._update, s, None, length=n))(state)

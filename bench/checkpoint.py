@@ -1,0 +1,49 @@
+"""Checkpoints of a training run: the whole TrainState and the logs so far, in one .npz file,
+written atomically (a kill mid-write leaves the previous checkpoint intact)."""
+
+from __future__ import annotations
+
+import io
+import json
+from pathlib import Path
+
+import jax
+import numpy as np
+
+from bench.results import write_text
+
+
+def save(path: Path, state, logs: list, meta: dict) -> None:
+  leaves = [_to_numpy(x) for x in jax.tree.leaves(state)]
+  log_leaves = [np.asarray(x) for x in jax.tree.leaves(logs)]
+  buffer = io.BytesIO()
+  np.savez(buffer, meta=json.dumps(meta, sort_keys=True), n_state=len(leaves),
+           **{f"s{i}": x for i, x in enumerate(leaves)},
+           **{f"l{i}": x for i, x in enumerate(log_leaves)})
+  write_text(path, buffer.getvalue())
+
+
+def load(path: Path, state_like, logs_like_fn) -> tuple:
+  """(state, logs, meta) from `path`; `state_like` gives the pytree structure and key leaves;
+  `logs_like_fn(n_chunks)` gives the structure of the logs list."""
+  with np.load(path) as f:
+    meta = json.loads(str(f["meta"]))
+    like = jax.tree.leaves(state_like)
+    leaves = [_from_numpy(f[f"s{i}"], ref) for i, ref in enumerate(like)]
+    state = jax.tree.unflatten(jax.tree.structure(state_like), leaves)
+    logs_like = logs_like_fn(meta["chunks_done"])
+    log_leaves = [f[f"l{i}"] for i in range(len(jax.tree.leaves(logs_like)))]
+    logs = jax.tree.unflatten(jax.tree.structure(logs_like), log_leaves)
+  return state, logs, meta
+
+
+def _to_numpy(x):
+  if jax.dtypes.issubdtype(x.dtype, jax.dtypes.prng_key):
+    return np.asarray(jax.random.key_data(x))
+  return np.asarray(x)
+
+
+def _from_numpy(x, ref):
+  if jax.dtypes.issubdtype(ref.dtype, jax.dtypes.prng_key):
+    return jax.random.wrap_key_data(x, impl=jax.random.key_impl(ref))
+  return jax.numpy.asarray(x, dtype=ref.dtype)

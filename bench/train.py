@@ -1,0 +1,217 @@
+"""`python -m bench train`: train algorithms on tasks, write results/runs/<run-id>.json.
+
+One compiled program trains every listed algorithm on every listed task for all seeds (see
+algos/train.py); the host only sees logs once per chunk of updates, shows a progress bar with an
+ETA, saves a checkpoint there, and at the end writes one results file per algorithm.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import hashlib
+import json
+import time
+from pathlib import Path
+
+import jax
+import numpy as np
+from tqdm import tqdm
+
+import algos
+import envs
+from algos.config import Config
+from algos.train import Trainer
+from bench import checkpoint, results
+from bench.cli import UsageError, parse_list, positive_int
+
+CURVE_POINTS = 200   # curves are stored as the mean over this many equal bins of episodes
+
+
+class NonFiniteError(RuntimeError):
+  pass
+
+
+@dataclasses.dataclass(frozen=True)
+class Job:
+  config: Config
+  algos: tuple[str, ...]
+  tasks: tuple[str, ...]
+  backend: str
+  seed: int = 0
+  reduced: bool = False    # a --quick run: says so in its results
+
+  @property
+  def run_id(self) -> str:
+    """Stable for the same job: family-or-tasks, backend, size and a hash of the config."""
+    families = {t.rsplit("-", 1)[0] for t in self.tasks}
+    what = families.pop() if len(families) == 1 and len(self.tasks) == 3 else "+".join(self.tasks)
+    digest = hashlib.sha1(json.dumps([self.config.to_dict(), self.tasks, self.seed],
+                                     sort_keys=True).encode()).hexdigest()[:8]
+    return f"{what}_{self.backend}_{'quick' if self.reduced else 'full'}_{digest}"
+
+
+def train(job: Job, out_dir: Path = results.ROOT / "runs", checkpoint_dir: Path | None = None,
+          resume: bool = False, progress: bool = True, stop_on_nonfinite: bool = True) -> list[Path]:
+  cfg = job.config
+  # As few chunks of at most cfg.chunk updates as cover the run, all of one size (one compiled
+  # program); the last chunk overshoots by less than one update per chunk, and the overshoot
+  # is cut from the logs.
+  n_chunks = -(-cfg.updates // cfg.chunk)
+  chunk = -(-cfg.updates // n_chunks)
+  trainer = Trainer(dataclasses.replace(cfg, chunk=chunk), job.algos, job.tasks, job.backend)
+  state = trainer.init(jax.random.key(job.seed))
+  logs: list = []
+  ckpt = (checkpoint_dir or results.ROOT / "checkpoints") / f"{job.run_id}.npz"
+  started = time.perf_counter()
+  compile_s = None
+  if resume and ckpt.exists():
+    abstract = jax.eval_shape(trainer.run_chunk, state)[1]
+    state, logs, meta = checkpoint.load(ckpt, state, lambda n: [abstract] * n)
+    logs = list(logs)
+    print(f"resumed {job.run_id} at update {meta['chunks_done'] * chunk} of {n_chunks * chunk}")
+  bar = tqdm(total=n_chunks * chunk, initial=len(logs) * chunk, unit="upd", disable=not progress,
+             desc=f"{'+'.join(job.algos)} on {','.join(job.tasks)} [{job.backend}]", dynamic_ncols=True)
+  while len(logs) < n_chunks:
+    t0 = time.perf_counter()
+    state, chunk_logs = trainer.run_chunk(state)
+    chunk_logs = jax.device_get(chunk_logs)
+    if compile_s is None:
+      compile_s = time.perf_counter() - t0
+    logs.append(chunk_logs)
+    failure = np.asarray(state.failure)                     # [seeds, algos]
+    bar.update(chunk)
+    bar.set_postfix(_postfix(job, chunk_logs))
+    if checkpoint_dir is not None or resume:
+      checkpoint.save(ckpt, state, logs, {"chunks_done": len(logs), "run_id": job.run_id})
+    if failure.any() and stop_on_nonfinite:
+      bar.close()
+      _report_failure(job, failure)
+      break
+  bar.close()
+  wall = time.perf_counter() - started
+  paths = _write(job, trainer, logs, np.asarray(state.failure), wall, compile_s or 0.0, out_dir)
+  if ckpt.exists() and not np.asarray(state.failure).any():
+    ckpt.unlink()
+  return paths
+
+
+def _postfix(job, chunk_logs) -> dict:
+  out = {}
+  for a, name in enumerate(job.algos):
+    succ = np.mean([np.asarray(t["success"])[:, -1].mean() for t in chunk_logs[a]["tasks"]])
+    out[name] = f"{succ:.2f}"
+  return out
+
+
+def _report_failure(job, failure):
+  for s, a in zip(*np.nonzero(failure)):
+    print(f"non-finite values in {job.algos[a]} on {','.join(job.tasks)} [{job.backend}], seed "
+          f"{s}, at update {failure[s, a]}: that seed is frozen and flagged in the results")
+
+
+def _stack(logs: list, path) -> np.ndarray:
+  """Concatenate one log entry over chunks: [seeds, updates]."""
+  return np.concatenate([path(chunk) for chunk in logs], axis=1)
+
+
+def _bin(x: np.ndarray, points: int) -> tuple[np.ndarray, np.ndarray]:
+  """Mean over equal bins along axis 1; returns (bin ends as update counts, binned)."""
+  n = x.shape[1]
+  edges = np.unique(np.linspace(0, n, min(points, n) + 1).round().astype(int))
+  binned = np.stack([x[:, a:b].mean(axis=1) for a, b in zip(edges[:-1], edges[1:])], axis=1)
+  return edges[1:], binned
+
+
+def _write(job, trainer, logs, failure, wall, compile_s, out_dir) -> list[Path]:
+  cfg = trainer.config
+  updates = min(cfg.updates, sum(np.asarray(l[0]["loss"]).shape[1] for l in logs)) if logs else 0
+  paths = []
+  total_steps = 0.0
+  for a, algo in enumerate(job.algos):
+    curves = {}
+    for i, task in enumerate(job.tasks):
+      get = lambda key: _stack(logs, lambda c: np.asarray(c[a]["tasks"][i][key]))[:, :updates]
+      ends, ret = _bin(get("return"), CURVE_POINTS)
+      _, succ = _bin(get("success"), CURVE_POINTS)
+      steps = float(get("steps").sum())
+      total_steps += steps
+      curves[task] = {"episodes": (ends * cfg.num_envs).tolist(),
+                      "return": np.round(ret, 5).tolist(), "success": np.round(succ, 5).tolist(),
+                      "env_steps": steps}
+    fail = failure[:, a]
+    payload = {
+        "run_id": f"{algo}_{job.run_id}", "algo": algo, "tasks": list(job.tasks),
+        "family": job.tasks[0].rsplit("-", 1)[0] if len({t.rsplit('-', 1)[0] for t in job.tasks}) == 1 else None,
+        "backend": job.backend, "reduced": job.reduced, "seed": job.seed,
+        "config": cfg.to_dict(), "updates": updates, "episodes_per_task": updates * cfg.num_envs,
+        "curves": curves,
+        "nonfinite": [{"seed": int(s), "update": int(fail[s])} for s in np.flatnonzero(fail)],
+        "timing": {"wall_s": round(wall, 2), "first_chunk_with_compile_s": round(compile_s, 2),
+                   "trained_together": list(job.algos)},
+        **results.provenance(),
+    }
+    paths.append(results.write_json(out_dir / f"{payload['run_id']}.json", "run", payload))
+  rate = total_steps / max(wall - compile_s, 1e-9)
+  print(f"{total_steps:.3g} env steps (inside episodes, all algorithms, tasks and seeds) in "
+        f"{wall:.1f} s, {compile_s:.1f} s of it the first chunk with compile: "
+        f"{rate:.3g} env-steps/s after compile")
+  return paths
+
+
+# --- command line ------------------------------------------------------------------------------
+def add_arguments(p: argparse.ArgumentParser) -> None:
+  p.add_argument("--algo", default="mtac", help=f"comma list of {', '.join(algos.ALGOS)}")
+  group = p.add_mutually_exclusive_group()
+  group.add_argument("--tasks", help="comma list of tasks")
+  group.add_argument("--family", choices=sorted(envs.FAMILIES), help="the family's 2/3/4-link tasks")
+  p.add_argument("--backend", default=envs.DEFAULT_BACKEND, help=f"one of {', '.join(envs.BACKENDS)}")
+  p.add_argument("--seeds", type=positive_int, default=None)
+  p.add_argument("--episodes", type=positive_int, default=None, help="episodes per task")
+  p.add_argument("--num-envs", type=positive_int, default=None, help="episodes per task per update")
+  p.add_argument("--alpha", type=float, default=None, help="MT-AC's transfer weight")
+  p.add_argument("--config", help="JSON file of Config fields (see algos/config.py)")
+  p.add_argument("--seed", type=int, default=0)
+  p.add_argument("--out", default=str(results.ROOT / "runs"))
+  p.add_argument("--resume", action="store_true", help="continue from the run's last checkpoint")
+  p.add_argument("--checkpoint-dir", default=None, help="default: results/checkpoints with --resume")
+  p.add_argument("--no-progress", action="store_true")
+
+
+def add_parser(sub):
+  p = sub.add_parser("train", help="train algorithms on tasks -> results/runs/<run-id>.json")
+  add_arguments(p)
+  p.set_defaults(run=main)
+
+
+def config_from_args(args, **defaults) -> Config:
+  values = dict(defaults)
+  if args.config:
+    try:
+      values.update(json.loads(Path(args.config).read_text()))
+    except (OSError, json.JSONDecodeError) as e:
+      raise UsageError(f"cannot read config file {args.config}: {e}") from None
+  for field in ("seeds", "episodes", "num_envs", "alpha"):
+    if getattr(args, field) is not None:
+      values[field] = getattr(args, field)
+  return Config.from_dict(values)
+
+
+def job_from_args(args, reduced: bool = False, **defaults) -> Job:
+  names = parse_list(args.algo, tuple(algos.ALGOS), "algorithm")
+  if args.family:
+    tasks = tuple(f"{args.family}-{n}" for n in (2, 3, 4))
+  else:
+    tasks = tuple(args.tasks.split(",")) if args.tasks else ("reacher-2", "reacher-3", "reacher-4")
+    for t in tasks:
+      envs.parse_task(t)   # an unknown task or link count says what is valid
+  if args.backend not in envs.BACKENDS:
+    raise UsageError(f"unknown backend {args.backend!r}; valid backends: {', '.join(envs.BACKENDS)}")
+  return Job(config_from_args(args, **defaults), tuple(names), tasks, args.backend, args.seed, reduced)
+
+
+def main(args) -> None:
+  job = job_from_args(args)
+  ckpt = Path(args.checkpoint_dir) if args.checkpoint_dir else None
+  for path in train(job, Path(args.out), ckpt, args.resume, not args.no_progress):
+    print(f"wrote {path}")
