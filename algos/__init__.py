@@ -5,7 +5,8 @@ Each algorithm is one file that registers itself (algos/a2c.py, mtac.py, distral
 
 from __future__ import annotations
 
-from algos import a2c, distral, mtac  # noqa: F401  (registers the algorithms)
+from algos import a2c, mtac  # noqa: F401,I001  (registers; this order is ALGOS order)
+from algos import distral  # noqa: F401,I001
 from algos.base import ALGOS, Algorithm, Batch
 from algos.config import Config
 

@@ -1,0 +1,123 @@
+"""The algorithms' wiring: padded inputs, Eq. 9 in MT-AC's gradient, Distral's closed forms."""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import algos
+import envs
+from algos import core, nets
+from algos.base import Batch
+from algos.config import Config
+from algos.distral import compose
+from envs import layout
+
+TASKS = [envs.parse_task(f"reacher-{n}") for n in (2, 3, 4)]
+
+
+def fake_batch(task, key, T=7, E=3):
+  k = jax.random.split(key, 4)
+  return Batch(obs=jax.random.normal(k[0], (T + 1, E, task.observation_size)),
+               actions=jax.random.normal(k[1], (T, E, task.action_size)),
+               rewards=jax.random.normal(k[2], (T, E)),
+               terminated=(jax.random.uniform(k[3], (T, E)) < 0.2).astype(jnp.float32),
+               valid=jnp.ones((T, E)))
+
+
+def test_unknown_algorithm_lists_the_valid_ones():
+  with pytest.raises(ValueError, match="valid algorithms: a2c, mtac, distral-1col, distral-2col"):
+    algos.make("ppo", Config(), TASKS)
+
+
+def test_shared_critic_sees_the_zero_padded_layout():
+  algo = algos.make("mtac", Config(), TASKS)
+  params = algo.init(jax.random.key(0))
+  obs = jax.random.normal(jax.random.key(1), (TASKS[0].observation_size,))
+  manual = jnp.zeros(17).at[:6].set(obs[:6]).at[12:].set(obs[6:])   # 2 joint slots, then tail
+  np.testing.assert_allclose(algo.padded(0, obs), manual)
+  np.testing.assert_allclose(algo.critic_net().apply(params["shared_critic"], algo.padded(0, obs)),
+                             algo.critic_net().apply(params["shared_critic"], manual))
+
+
+@pytest.mark.parametrize("alpha", [0.0, 0.5, 1.0])
+def test_mtac_actor_gradient_follows_eq_9(alpha):
+  """d loss / d actor_i equals the gradient of -mean(((1-a) A_i + a A_0) * log pi_i)."""
+  cfg = Config(alpha=alpha, n_step=3, gamma=0.9)
+  algo = algos.make("mtac", cfg, TASKS)
+  params = algo.init(jax.random.key(0))
+  batches = tuple(fake_batch(t, jax.random.key(i + 1)) for i, t in enumerate(TASKS))
+  grad = jax.grad(lambda p: algo.loss(p, batches)[0])(params)
+  i, task, batch = 1, TASKS[1], batches[1]
+
+  def values(critic_params, obs):
+    return algo.critic_net().apply(critic_params, obs)
+
+  def adv(v):
+    return jax.vmap(lambda r, vv, d: core.advantages(r, vv, d, 3, 0.9)[0], in_axes=1, out_axes=1)(
+        batch.rewards, v, batch.terminated)
+
+  a_own = adv(values(params["tasks"][i]["critic"], batch.obs))
+  a_shared = adv(values(params["shared_critic"], layout.pad_observation(task, batch.obs)))
+  a_total = (1 - alpha) * a_own + alpha * a_shared
+
+  def actor_loss(actor_params):
+    mean, log_std = algo.actor_net(task).apply(actor_params, batch.obs[:-1])
+    return -jnp.mean(a_total * nets.log_prob(mean, log_std, batch.actions))
+
+  expected = jax.grad(actor_loss)(params["tasks"][i]["actor"])
+  jax.tree.map(lambda g, e: np.testing.assert_allclose(g, e, rtol=2e-4, atol=1e-7),
+               grad["tasks"][i]["actor"], expected)
+
+
+def test_distilled_policy_reads_padded_obs_and_masks_actions():
+  algo = algos.make("distral-1col", Config(), TASKS)
+  params = algo.init(jax.random.key(0))
+  obs = jax.random.normal(jax.random.key(1), (5, TASKS[0].observation_size))
+  full_mean, full_log_std = algo.distilled_net(4).apply(params["distilled"], layout.pad_observation(TASKS[0], obs))
+  mean, log_std = algo.distilled(params, 0, obs)
+  np.testing.assert_allclose(mean, full_mean[:, :2])
+  np.testing.assert_allclose(log_std, full_log_std[:, :2])
+
+
+def test_two_column_policy_is_the_normalised_product():
+  """pi_2col(a) ~ pi_0(a)^alpha * exp(beta * log N(a; m_i, s_i)), checked on a 1-D grid."""
+  m0, ls0, mi, lsi, a, b = 0.3, -0.2, -0.5, 0.4, 0.8, 3.0
+  grid = np.linspace(-8, 8, 200001)
+  log_n = lambda x, m, ls: -0.5 * ((x - m) / np.exp(ls)) ** 2 - ls - 0.5 * np.log(2 * np.pi)
+  density = np.exp(a * log_n(grid, m0, ls0) + b * log_n(grid, mi, lsi))
+  density /= np.trapezoid(density, grid)
+  mean_num = np.trapezoid(grid * density, grid)
+  std_num = np.sqrt(np.trapezoid((grid - mean_num) ** 2 * density, grid))
+  mean, log_std = compose(jnp.array(m0), jnp.array(ls0), jnp.array(mi), jnp.array(lsi), a, b)
+  np.testing.assert_allclose(mean, mean_num, atol=1e-5)
+  np.testing.assert_allclose(np.exp(log_std), std_num, rtol=1e-4)
+
+
+def test_gaussian_kl_and_entropy_closed_forms():
+  grid = np.linspace(-10, 10, 400001)
+  p = np.exp(-0.5 * ((grid - 0.4) / 0.7) ** 2) / (0.7 * np.sqrt(2 * np.pi))
+  q = np.exp(-0.5 * ((grid + 0.1) / 1.3) ** 2) / (1.3 * np.sqrt(2 * np.pi))
+  kl_num = np.trapezoid(p * np.log(p / q), grid)
+  kl = nets.kl(jnp.array([0.4]), jnp.log(jnp.array([0.7])), jnp.array([-0.1]), jnp.log(jnp.array([1.3])))
+  np.testing.assert_allclose(kl, kl_num, rtol=1e-4)
+  np.testing.assert_allclose(nets.entropy(jnp.log(jnp.array([0.7]))), -np.trapezoid(p * np.log(p), grid), rtol=1e-4)
+  # A masked dimension contributes nothing.
+  two = nets.kl(jnp.array([0.4, 9.0]), jnp.log(jnp.array([0.7, 1.0])), jnp.array([-0.1, 0.0]),
+                jnp.log(jnp.array([1.3, 1.0])), mask=jnp.array([True, False]))
+  np.testing.assert_allclose(two, kl, rtol=1e-6)
+
+
+def test_distral_kl_term_only_covers_the_tasks_own_actions():
+  """The 2-link task's KL to pi_0 must not depend on pi_0's outputs for joints 3 and 4."""
+  algo = algos.make("distral-1col", Config(kl_coef=1.0, ent_coef=0.0), TASKS)
+  params = algo.init(jax.random.key(0))
+  batch = fake_batch(TASKS[0], jax.random.key(3))
+  def kl_of(distilled):
+    p = {**params, "distilled": distilled}
+    mean, log_std = algo.policy(p, 0, batch.obs[:-1])
+    return nets.kl(mean, log_std, *algo.distilled(p, 0, batch.obs[:-1])).mean()
+  grad = jax.grad(kl_of)(params["distilled"])
+  final = grad["params"]["MLP_0"]["Dense_2"]["kernel"]          # [40, 4]: padded action dims
+  assert np.abs(np.asarray(final[:, 2:])).max() == 0.0
+  assert np.abs(np.asarray(final[:, :2])).max() > 0.0

@@ -1,0 +1,56 @@
+"""n-step targets and advantages against cases computed by hand."""
+
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from algos import core
+
+G = 0.5  # a discount that makes hand arithmetic exact in binary
+
+
+def test_n_step_targets_without_episode_end_bootstrap_from_the_window_end():
+  r = jnp.array([1.0, 2.0, 3.0, 4.0])
+  v = jnp.array([10.0, 20.0, 30.0, 40.0, 50.0])   # V(s_0..s_4)
+  y = core.n_step_targets(r, v, jnp.zeros(4), n=2, gamma=G)
+  # y_t = r_t + g r_{t+1} + g^2 V(s_{t+2}); the last one is cut by the rollout's end (a time
+  # limit, not a terminal state): y_3 = r_3 + g V(s_4).
+  expected = [1 + G * 2 + G**2 * 30, 2 + G * 3 + G**2 * 40, 3 + G * 4 + G**2 * 50, 4 + G * 50]
+  np.testing.assert_allclose(y, expected)
+
+
+def test_n_step_targets_stop_at_a_terminal_state_inside_the_window():
+  r = jnp.array([1.0, 2.0, 3.0, 4.0, 5.0])
+  v = jnp.array([10.0, 20.0, 30.0, 40.0, 50.0, 60.0])
+  term = jnp.array([0.0, 1.0, 0.0, 0.0, 0.0])      # s_2 is terminal (a success at step 1)
+  y = core.n_step_targets(r, v, term, n=3, gamma=G)
+  np.testing.assert_allclose(y[0], 1 + G * 2)        # no bootstrap through the terminal s_2
+  np.testing.assert_allclose(y[1], 2)                # the terminal transition itself
+  np.testing.assert_allclose(y[2], 3 + G * 4 + G**2 * 5 + G**3 * 60)
+  np.testing.assert_allclose(y[4], 5 + G * 60)
+
+
+@pytest.mark.parametrize("n", [1, 3, 100])
+def test_one_step_and_monte_carlo_limits(n):
+  r = jnp.array([1.0, -1.0, 2.0])
+  v = jnp.array([0.5, 0.25, 0.75, 4.0])
+  y = core.n_step_targets(r, v, jnp.zeros(3), n=n, gamma=G)
+  if n == 1:
+    np.testing.assert_allclose(y, r + G * v[1:])
+  else:   # the window covers the rest of the rollout: discounted rewards + g^k V(s_T)
+    np.testing.assert_allclose(y[0], 1 - G + G**2 * 2 + G**3 * 4)
+
+
+def test_advantage_is_target_minus_value():
+  r = jnp.array([1.0, 2.0])
+  v = jnp.array([3.0, 5.0, 7.0])
+  adv, y = core.advantages(r, v, jnp.zeros(2), n=1, gamma=G)
+  np.testing.assert_allclose(y, [1 + G * 5, 2 + G * 7])
+  np.testing.assert_allclose(adv, y - v[:2])
+
+
+@pytest.mark.parametrize("alpha", [0.0, 0.25, 0.5, 1.0])
+def test_shared_advantage_is_eq_9(alpha):
+  own, shared = jnp.array([1.0, -2.0]), jnp.array([4.0, 8.0])
+  np.testing.assert_allclose(core.shared_advantage(own, shared, alpha),
+                             (1 - alpha) * own + alpha * shared)

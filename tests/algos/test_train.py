@@ -1,0 +1,57 @@
+"""The compiled trainer: determinism, a real learning signal, and the per-seed NaN guard.
+
+One trainer (A2C on reacher-2, 2 seeds, 16 episodes per update) is compiled once and shared.
+Learning rate 1e-2 instead of the paper's 1e-3 so that a few seconds of training show learning.
+"""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from algos.config import Config
+from algos.train import Trainer
+
+CHUNK = 30
+
+
+@pytest.fixture(scope="module")
+def trainer():
+  cfg = Config(seeds=2, episodes=16 * 3 * CHUNK, num_envs=16, chunk=CHUNK, learning_rate=1e-2)
+  return Trainer(cfg, ("a2c",), ("reacher-2",), backend="mjx")
+
+
+def test_same_seed_same_parameters(trainer):
+  a, _ = trainer.run_chunk(trainer.init(jax.random.key(7)))
+  b, _ = trainer.run_chunk(trainer.init(jax.random.key(7)))
+  c, _ = trainer.run_chunk(trainer.init(jax.random.key(8)))
+  leaves = lambda s: jax.tree.leaves(s.params)
+  assert all(np.array_equal(x, y) for x, y in zip(leaves(a), leaves(b)))
+  assert not all(np.array_equal(x, y) for x, y in zip(leaves(a), leaves(c)))
+  # Seeds within one run are independent streams too.
+  first = leaves(a)[0]
+  assert not np.array_equal(first[0], first[1])
+
+
+def test_a2c_learns_reacher_2(trainer):
+  state = trainer.init(jax.random.key(0))
+  returns = []
+  for _ in range(3):
+    state, logs = trainer.run_chunk(state)
+    returns.append(np.asarray(logs[0]["tasks"][0]["return"]).mean())
+  # Measured: about -46 over the first 30 updates and -37 over updates 60-90 (a random policy
+  # stays at -46 +- 1). A broken gradient, sign or target leaves it flat or makes it worse.
+  assert returns[-1] > returns[0] + 3.0, returns
+  assert np.all(np.asarray(state.failure) == 0)
+
+
+def test_a_nan_in_one_seed_is_flagged_and_spares_the_others(trainer):
+  state = trainer.init(jax.random.key(0))
+  poisoned = jax.tree.map(lambda x: x.at[1].set(jnp.nan), state.params)
+  state = state.replace(params=poisoned)
+  state, logs = trainer.run_chunk(state)
+  failure = np.asarray(state.failure)           # [seeds, algorithms]
+  assert failure.tolist() == [[0], [1]]          # seed 1, from its first update
+  assert np.asarray(logs[0]["tasks"][0]["nonfinite"])[1, 0] > 0
+  assert np.isfinite(np.asarray(logs[0]["loss"])[0]).all()
+  assert np.all(np.isfinite(np.asarray(jax.tree.leaves(state.params)[0])[0]))
