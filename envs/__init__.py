@@ -17,27 +17,30 @@ from envs import reacher  # noqa: F401  (this order is the order of TASKS)
 from envs import insert  # noqa: F401,I001
 from envs import grasp  # noqa: F401,I001
 from envs.backends import REGISTRY as _BACKENDS
-from envs.backends import mjx as _mjx, mujoco as _mujoco  # noqa: F401
+from envs.backends import load_all as _load_backends
 from envs.env import LinkArmEnv
 from envs.task import FAMILIES, TaskSpec, parse_task, task_names
 
+_load_backends()
 TASKS: tuple[str, ...] = task_names()
 BACKENDS: tuple[str, ...] = tuple(_BACKENDS)
 DEFAULT_BACKEND = "mjx"
 
 
-def make(task: str | TaskSpec, backend: str = DEFAULT_BACKEND, **overrides) -> LinkArmEnv:
+def make(task: str | TaskSpec, backend: str = DEFAULT_BACKEND, batch_size: int = 1,
+         **overrides) -> LinkArmEnv:
   """The env of `task` ("reacher-2" ... "grasp-4" or a TaskSpec) on `backend`; `overrides` set
-  fields of the task spec (episode_length=..., reward_scale=...)."""
+  fields of the task spec (episode_length=..., reward_scale=...). `batch_size` is the number of
+  worlds it will be vmapped over in total, for backends that size buffers by it (warp)."""
   spec = task if isinstance(task, TaskSpec) else parse_task(task, **overrides)
-  return _make(spec, backend)
+  return _make(spec, backend, batch_size)
 
 
 @functools.lru_cache(maxsize=None)
-def _make(spec: TaskSpec, backend: str) -> LinkArmEnv:
+def _make(spec: TaskSpec, backend: str, batch_size: int) -> LinkArmEnv:
   # An env is pure functions of a frozen spec, so one per (spec, backend) is shared: programs
   # that use the same env then reuse its traced physics.
-  return LinkArmEnv(spec, backend)
+  return LinkArmEnv(spec, backend, batch_size)
 
 
 def available_backends() -> tuple[str, ...]:

@@ -24,7 +24,7 @@ class HostState:
 
 
 @register_backend("mujoco", requires=("mujoco",), description="MuJoCo C on the host (reference)")
-def make(mj_model, frame_skip: int) -> Physics:
+def make(mj_model, frame_skip: int, batch_size: int = 1) -> Physics:
   data = mujoco.MjData(mj_model)
   nq, nv = mj_model.nq, mj_model.nv
 

@@ -27,7 +27,7 @@ def test_unknown_task_lists_valid_names(name):
 
 
 def test_unknown_backend_lists_valid_names():
-  with pytest.raises(ValueError, match="valid backends: mjx"):
+  with pytest.raises(ValueError, match="valid backends: mujoco, mjx"):
     envs.make("reacher-2", backend="physx")
 
 
