@@ -8,7 +8,7 @@ import sys
 from bench import cli
 
 # Each command is one module with add_parser(subparsers); list it here once.
-COMMANDS = ("bench.envs_cmd", "bench.parity", "bench.train")
+COMMANDS = ("bench.envs_cmd", "bench.parity", "bench.speed", "bench.train")
 
 
 def build_parser() -> argparse.ArgumentParser:

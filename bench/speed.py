@@ -1,0 +1,187 @@
+"""`python -m bench speed`: steps/s per backend, task and batch -> results/speed/<card>/<backend>.json.
+
+Counting: one step is one control step of one world (FRAME_SKIP = 2 physics steps of 10 ms).
+- raw: the backend's own `step`, vmapped over the batch and scanned `--steps` times in one jit.
+- env: the full env step (observation, reward, success, episode limit) with Brax's auto-reset,
+  the same way.
+- mujoco.rollout: MuJoCo C over all host cores on the same model, the CPU baseline.
+- --train: env-steps/s of a whole training update (rollout + losses + Adam) per algorithm,
+  counting every simulated world-step (all of the batch runs to the episode's step limit).
+Compile time is measured apart from run time (the first call vs. a second, timed call). A point
+whose state goes NaN/Inf is marked "nonfinite" and its speed is not a valid result.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import time
+from pathlib import Path
+
+import jax
+import jax.numpy as jnp
+import mujoco
+import numpy as np
+from brax.envs.wrappers import training as brax_wrappers
+from mujoco import rollout as mj_rollout
+
+import algos
+import envs
+from envs.arm import FRAME_SKIP
+from bench import results
+from bench.cli import parse_list
+
+DEFAULT_BATCHES = "1,64,1024,16384,131072"
+
+
+def _timed(fn, *args):
+  """(compile seconds, run seconds, output) of a jitted fn: compile, then one timed run."""
+  t0 = time.perf_counter()
+  compiled = jax.jit(fn).lower(*args).compile()
+  t1 = time.perf_counter()
+  out = jax.block_until_ready(compiled(*args))
+  return t1 - t0, time.perf_counter() - t1, out
+
+
+def measure_physics(task: str, backend: str, batch: int, steps: int) -> dict:
+  env = envs.make(task, backend=backend, batch_size=batch)
+  keys = jax.random.split(jax.random.PRNGKey(0), batch)
+  ctrl = jax.random.uniform(jax.random.PRNGKey(1), (batch, env.action_size), minval=-1, maxval=1)
+
+  def raw(keys, ctrl):
+    qpos, qvel = jax.vmap(env.task.initial_state)(keys)
+    state = jax.vmap(env.physics.init)(qpos, qvel)
+    state = jax.lax.fori_loop(0, steps, lambda _, s: jax.vmap(env.physics.step)(s, ctrl), state)
+    return jax.vmap(env.physics.qpos)(state), jax.vmap(env.physics.qvel)(state)
+
+  wrapped = brax_wrappers.AutoResetWrapper(brax_wrappers.VmapWrapper(env))
+
+  def full(keys, ctrl):
+    state = wrapped.reset(keys)
+    state = jax.lax.fori_loop(0, steps, lambda _, s: wrapped.step(s, ctrl), state)
+    return state.obs, state.reward
+
+  c_raw, t_raw, (q, v) = _timed(raw, keys, ctrl)
+  c_env, t_env, (obs, rew) = _timed(full, keys, ctrl)
+  nonfinite = int((~np.isfinite(np.asarray(q)).all(-1) | ~np.isfinite(np.asarray(v)).all(-1)).sum()
+                  + (~np.isfinite(np.asarray(obs)).all(-1)).sum())
+  n = batch * steps
+  return {"task": task, "backend": backend, "batch": batch, "steps": steps,
+          "raw_steps_per_s": n / t_raw, "env_steps_per_s": n / t_env,
+          "env_over_raw_cost": t_env / t_raw,
+          "compile_s": {"raw": round(c_raw, 2), "env": round(c_env, 2)},
+          "nonfinite_worlds": nonfinite, "valid": nonfinite == 0}
+
+
+def measure_rollout(task: str, batch: int, steps: int) -> dict:
+  """MuJoCo C through mujoco.rollout on every host core: control steps/s."""
+  spec = envs.parse_task(task)
+  model = mujoco.MjModel.from_xml_string(spec.mjcf())
+  threads = os.cpu_count() or 1
+  datas = [mujoco.MjData(model) for _ in range(threads)]
+  kind = mujoco.mjtState.mjSTATE_FULLPHYSICS
+  state0 = np.zeros((batch, mujoco.mj_stateSize(model, kind)))
+  for i in range(batch):
+    qpos, _ = spec.initial_state(jax.random.PRNGKey(i))
+    datas[0].qpos[:] = np.asarray(qpos)
+    mujoco.mj_getState(model, datas[0], state0[i], kind)
+  control = np.random.default_rng(0).uniform(-1, 1, (batch, 1, model.nu))
+  control = np.repeat(control, steps * FRAME_SKIP, axis=1)
+  t0 = time.perf_counter()
+  states, _ = mj_rollout.rollout(model, datas, state0, control)
+  seconds = time.perf_counter() - t0
+  return {"task": task, "backend": "mujoco.rollout", "batch": batch, "steps": steps,
+          "threads": threads, "raw_steps_per_s": batch * steps / seconds,
+          "valid": bool(np.isfinite(states).all())}
+
+
+def measure_training(family: str, backend: str, num_envs: int, updates: int, algo_names) -> list[dict]:
+  from algos.train import Trainer
+  tasks = tuple(f"{family}-{n}" for n in (2, 3, 4))
+  rows = []
+  for name in algo_names:
+    cfg = algos.Config(seeds=1, num_envs=num_envs, episodes=num_envs * updates, chunk=updates)
+    trainer = Trainer(cfg, (name,), tasks, backend)
+    state = trainer.init(jax.random.key(0))
+    t0 = time.perf_counter()
+    state, _ = jax.block_until_ready(trainer.run_chunk(state))
+    t1 = time.perf_counter()
+    state, logs = jax.block_until_ready(trainer.run_chunk(state))
+    seconds = time.perf_counter() - t1
+    simulated = updates * num_envs * sum(envs.parse_task(t).episode_length for t in tasks)
+    in_episode = float(sum(np.asarray(t["steps"]).sum() for t in logs[0]["tasks"]))
+    rows.append({"family": family, "algo": name, "backend": backend, "num_envs": num_envs,
+                 "updates": updates, "compile_and_first_chunk_s": round(t1 - t0, 2),
+                 "simulated_env_steps_per_s": simulated / seconds,
+                 "in_episode_env_steps_per_s": in_episode / seconds,
+                 "valid": bool(np.asarray(state.failure).sum() == 0)})
+    print(f"train {name:>13} {family:<8} {backend:<12} E={num_envs:<7} "
+          f"{rows[-1]['simulated_env_steps_per_s']:.3g} env-steps/s (simulated)", flush=True)
+  return rows
+
+
+def add_parser(sub):
+  p = sub.add_parser("speed", help="steps/s per backend/task/batch -> results/speed/<card>/")
+  p.add_argument("--backend", default=envs.DEFAULT_BACKEND, help="comma list of backends")
+  p.add_argument("--tasks", default="reacher-2,insert-2,grasp-2")
+  p.add_argument("--batch", default=DEFAULT_BATCHES, help="comma list of batch sizes")
+  p.add_argument("--steps", type=int, default=100, help="control steps per measurement")
+  p.add_argument("--no-rollout", action="store_true", help="skip the mujoco.rollout baseline")
+  p.add_argument("--train", action="store_true", help="measure training throughput instead")
+  p.add_argument("--algo", default=",".join(algos.ALGOS))
+  p.add_argument("--families", default="reacher")
+  p.add_argument("--updates", type=int, default=5)
+  p.add_argument("--out", default=str(results.ROOT / "speed"))
+  p.set_defaults(run=main)
+
+
+def main(args: argparse.Namespace) -> None:
+  backends = parse_list(args.backend, envs.BACKENDS, "backend")
+  tasks = parse_list(args.tasks, envs.TASKS, "task")
+  try:
+    batches = [int(b) for b in args.batch.split(",")]
+  except ValueError:
+    batches = [0]
+  if min(batches) <= 0:
+    raise ValueError(f"--batch must be a comma list of positive integers, got {args.batch!r}")
+  out = Path(args.out) / results.card_slug()
+  if args.train:
+    for backend in backends:
+      rows = []
+      for family in parse_list(args.families, tuple(envs.FAMILIES), "family"):
+        for b in batches:
+          rows += measure_training(family, backend, b, args.updates, parse_list(args.algo, tuple(algos.ALGOS), "algorithm"))
+      path = results.write_json(out / f"train_{backend}.json", "speed",
+                                {"mode": "train", "rows": rows, **results.provenance()})
+      print(f"wrote {path}")
+    return
+  for backend in backends:
+    rows = []
+    for task in tasks:
+      for b in batches:
+        row = measure_physics(task, backend, b, args.steps)
+        rows.append(row)
+        flag = "" if row["valid"] else f"  NONFINITE in {row['nonfinite_worlds']} worlds: not a valid result"
+        print(f"{backend:>16} {task:<10} B={b:<7} raw {row['raw_steps_per_s']:.3g}/s  env "
+              f"{row['env_steps_per_s']:.3g}/s  env/raw cost {row['env_over_raw_cost']:.2f}  "
+              f"compile {row['compile_s']['raw']:.1f}+{row['compile_s']['env']:.1f} s{flag}", flush=True)
+    if not args.no_rollout:
+      for task in tasks:
+        b = min(max(batches), 4096)
+        row = measure_rollout(task, b, args.steps)
+        rows.append(row)
+        print(f"{'mujoco.rollout':>16} {task:<10} B={b:<7} raw {row['raw_steps_per_s']:.3g}/s on {row['threads']} threads", flush=True)
+    path = results.write_json(out / f"{backend}.json", "speed",
+                              {"mode": "physics", "rows": rows, **results.provenance()})
+    print(f"wrote {path}")
+  _summary(out)
+
+
+def _summary(out: Path) -> None:
+  print("\nsummary (env steps/s, control steps of 20 ms):")
+  for f in sorted(out.glob("*.json")):
+    doc = results.load_json(f, "speed")
+    for r in doc["rows"]:
+      if "env_steps_per_s" in r:
+        print(f"  {r['backend']:>16} {r['task']:<10} B={r['batch']:<7} {r['env_steps_per_s']:.3g}"
+              f"{'' if r['valid'] else ' (NONFINITE)'}")
