@@ -8,7 +8,8 @@ import sys
 from bench import cli
 
 # Each command is one module with add_parser(subparsers); list it here once.
-COMMANDS = ("bench.envs_cmd", "bench.parity", "bench.speed", "bench.train")
+COMMANDS = ("bench.envs_cmd", "bench.parity", "bench.speed", "bench.train", "bench.study",
+            "bench.leaderboard", "bench.plots")
 
 
 def build_parser() -> argparse.ArgumentParser:

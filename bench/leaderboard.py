@@ -1,0 +1,171 @@
+"""`python -m bench leaderboard`: results/LEADERBOARD.md from every results file.
+
+Per family, task, algorithm and backend, over seeds: the final success rate and return (the mean
+over the last 10% of each seed's curve) with 95% bootstrap confidence intervals, the IQM of the
+final success, the episodes the seed-mean success curve needs to reach 50% and 90%, and the
+area under that curve (mean success over the run). Then the speed tables. Reduced (--quick)
+runs get their own section and are never ranked with full runs. Same files, same bytes.
+"""
+
+from __future__ import annotations
+
+import argparse
+from collections import defaultdict
+from pathlib import Path
+
+import numpy as np
+
+from bench import results
+
+FINAL_FRACTION = 0.1
+BOOTSTRAP = 2000
+
+
+def load_runs(root: Path) -> list[dict]:
+  return [results.load_json(p, "run") for p in sorted((root / "runs").glob("*.json"))]
+
+
+def load_speed(root: Path) -> list[dict]:
+  return [results.load_json(p, "speed") for p in sorted((root / "speed").glob("*/*.json"))]
+
+
+def bootstrap_ci(x: np.ndarray, seed: int = 0) -> tuple[float, float]:
+  if len(x) < 2:
+    return float(x.mean()), float(x.mean())
+  rng = np.random.default_rng(seed)
+  means = x[rng.integers(0, len(x), (BOOTSTRAP, len(x)))].mean(axis=1)
+  lo, hi = np.percentile(means, [2.5, 97.5])
+  return float(lo), float(hi)
+
+
+def iqm(x: np.ndarray) -> float:
+  x = np.sort(x)
+  cut = len(x) // 4
+  return float(x[cut: len(x) - cut].mean())
+
+
+def final(curve: np.ndarray) -> np.ndarray:
+  """Per seed: the mean over the last FINAL_FRACTION of the curve's points (at least one)."""
+  k = max(1, int(round(curve.shape[1] * FINAL_FRACTION)))
+  return curve[:, -k:].mean(axis=1)
+
+
+def smooth(curve: np.ndarray) -> np.ndarray:
+  """Trailing moving average over the last 5% of the points (at least 1), along the last axis:
+  reads a success level off the trend, not off one lucky episode."""
+  k = max(1, curve.shape[-1] // 20)
+  c = np.cumsum(np.pad(curve, [(0, 0)] * (curve.ndim - 1) + [(k, 0)], mode="edge"), axis=-1)
+  return (c[..., k:] - c[..., :-k]) / k
+
+
+def episodes_to(episodes: np.ndarray, mean_success: np.ndarray, level: float):
+  hit = np.flatnonzero(mean_success >= level)
+  return int(episodes[hit[0]]) if len(hit) else None
+
+
+def task_row(run: dict, task: str) -> dict:
+  c = run["curves"][task]
+  episodes = np.asarray(c["episodes"], float)
+  success, ret = np.asarray(c["success"], float), np.asarray(c["return"], float)
+  fs, fr = final(success), final(ret)
+  mean_curve = smooth(success.mean(axis=0))
+  return {
+      "family": run.get("family") or "mixed", "task": task, "algo": run["algo"], "backend": run["backend"],
+      "seeds": success.shape[0], "episodes": int(episodes[-1]),
+      "success": float(fs.mean()), "success_ci": bootstrap_ci(fs), "success_iqm": iqm(fs),
+      "return": float(fr.mean()), "return_ci": bootstrap_ci(fr),
+      "to50": episodes_to(episodes, mean_curve, 0.5), "to90": episodes_to(episodes, mean_curve, 0.9),
+      "auc": float(np.trapezoid(mean_curve, episodes) / max(episodes[-1] - episodes[0], 1)) if len(episodes) > 1 else float(mean_curve[0]),
+      "device": run["device"], "nonfinite": len(run.get("nonfinite", [])),
+      "versions": f"jax {run['versions'].get('jax', '?')}, mujoco {run['versions'].get('mujoco', '?')}",
+  }
+
+
+def rows_from(runs: list[dict]) -> list[dict]:
+  rows = []
+  for run in runs:
+    for task in run["tasks"]:
+      rows.append({**task_row(run, task), "reduced": run["reduced"]})
+  order = {"reacher": 0, "insert": 1, "grasp": 2}
+  rows.sort(key=lambda r: (order.get(r["family"], 9), r["task"], -r["success"], r["algo"], r["backend"]))
+  return rows
+
+
+def _ci(x, ci, digits=2):
+  return f"{x:.{digits}f} [{ci[0]:.{digits}f}, {ci[1]:.{digits}f}]"
+
+
+def training_tables(rows: list[dict]) -> list[str]:
+  out = []
+  by_family = defaultdict(list)
+  for r in rows:
+    by_family[r["family"]].append(r)
+  for family, fam_rows in by_family.items():
+    out += [f"### {family}", "",
+            "| task | algorithm | backend | final success [95% CI] | IQM | final return [95% CI] | episodes to 50% | to 90% | AUC | seeds | episodes | NaN seeds | device |",
+            "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+    for r in fam_rows:
+      fmt = lambda e: "-" if e is None else str(e)
+      out.append(f"| {r['task']} | {r['algo']} | {r['backend']} | {_ci(r['success'], r['success_ci'])} | "
+                 f"{r['success_iqm']:.2f} | {_ci(r['return'], r['return_ci'], 1)} | {fmt(r['to50'])} | "
+                 f"{fmt(r['to90'])} | {r['auc']:.3f} | {r['seeds']} | {r['episodes']} | {r['nonfinite']} | {r['device']} |")
+    out.append("")
+  return out
+
+
+def speed_tables(docs: list[dict]) -> list[str]:
+  physics = [(d, r) for d in docs if d.get("mode") == "physics" for r in d["rows"]]
+  train = [(d, r) for d in docs if d.get("mode") == "train" for r in d["rows"]]
+  out = []
+  if physics:
+    out += ["### Physics and env steps/s", "",
+            "One step = one 20 ms control step of one world. raw: the backend's own step; env: the "
+            "whole env step with auto-reset; env/raw: the env step's cost relative to raw.", "",
+            "| device | backend | task | batch | raw steps/s | env steps/s | env/raw | compile s | valid |",
+            "|---|---|---|---|---|---|---|---|---|"]
+    for d, r in sorted(physics, key=lambda x: (x[0]["device"], x[1]["backend"], x[1]["task"], x[1]["batch"])):
+      env = f"{r['env_steps_per_s']:.3g}" if "env_steps_per_s" in r else "-"
+      ratio = f"{r['env_over_raw_cost']:.2f}" if "env_over_raw_cost" in r else "-"
+      comp = f"{r['compile_s']['raw']:.1f}+{r['compile_s']['env']:.1f}" if "compile_s" in r else "-"
+      out.append(f"| {d['device']} | {r['backend']} | {r['task']} | {r['batch']} | {r['raw_steps_per_s']:.3g} | "
+                 f"{env} | {ratio} | {comp} | {'yes' if r['valid'] else 'NO (NaN/Inf)'} |")
+    out.append("")
+  if train:
+    out += ["### Training throughput", "",
+            "Env steps/s of whole updates (rollout, losses, Adam), counting every simulated world-step.", "",
+            "| device | backend | family | algorithm | episodes per update | env steps/s | valid |",
+            "|---|---|---|---|---|---|---|"]
+    for d, r in sorted(train, key=lambda x: (x[0]["device"], x[1]["backend"], x[1]["family"], x[1]["algo"], x[1]["num_envs"])):
+      out.append(f"| {d['device']} | {r['backend']} | {r['family']} | {r['algo']} | {r['num_envs']} | "
+                 f"{r['simulated_env_steps_per_s']:.3g} | {'yes' if r['valid'] else 'NO'} |")
+    out.append("")
+  return out
+
+
+def render(root: Path) -> str:
+  rows = rows_from(load_runs(root))
+  full = [r for r in rows if not r["reduced"]]
+  quick = [r for r in rows if r["reduced"]]
+  lines = ["# linkarm leaderboard", "",
+           "Generated by `python -m bench leaderboard` from the files under `results/`; do not edit.",
+           f"Final = mean of the last {FINAL_FRACTION:.0%} of each seed's curve; CIs are 95% "
+           "percentile bootstraps over seeds; IQM over seeds; 'episodes to 50%' reads the seed-mean "
+           "success curve smoothed over 5% of the run; AUC is the mean success over the run.", "", "## Training (full budgets)", ""]
+  lines += training_tables(full) if full else ["No full runs yet.", ""]
+  if quick:
+    lines += ["## Reduced runs (`--quick`): tiny budgets, a smoke test, not the paper's study", ""]
+    lines += training_tables(quick)
+  lines += ["## Speed", ""] + (speed_tables(load_speed(root)) or ["No speed results yet.", ""])
+  return "\n".join(lines).rstrip() + "\n"
+
+
+def add_parser(sub):
+  p = sub.add_parser("leaderboard", help="regenerate results/LEADERBOARD.md from results files")
+  p.add_argument("--results", default=str(results.ROOT))
+  p.set_defaults(run=main)
+
+
+def main(args: argparse.Namespace) -> None:
+  root = Path(args.results)
+  results.write_text(root / "LEADERBOARD.md", render(root))
+  print(f"wrote {root / 'LEADERBOARD.md'}")

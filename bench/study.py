@@ -1,0 +1,81 @@
+"""`python -m bench run --backend B [--quick]`: the suite for one backend.
+
+Speed points, then the four algorithms on the three families (each family's 2-, 3- and 4-link
+tasks trained together, as in the paper; A2C's agents share nothing, so it is single-task A2C),
+with the paper's budgets (Reacher 3000 episodes, Insert and Grasp 5000; 20 seeds), writing
+results/runs/; then the leaderboard and the plots.
+
+--quick is a reduced suite for a 2-core CPU (at most 5 minutes): Reacher only, 3 seeds, 150
+episodes, a single small speed point. It says so in its output and in every results file.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from pathlib import Path
+
+import algos
+import envs
+from bench import leaderboard, plots, results, speed
+from bench import train as train_cmd
+
+BUDGETS = {"reacher": 3000, "insert": 5000, "grasp": 5000}
+QUICK = {"families": ("reacher",), "seeds": 3, "episodes": 150, "batches": (1, 16)}
+
+
+def add_parser(sub):
+  p = sub.add_parser("run", help="the whole study on one backend (--quick: a 5-minute CPU version)")
+  p.add_argument("--backend", default=envs.DEFAULT_BACKEND, help=f"one of {', '.join(envs.BACKENDS)}")
+  p.add_argument("--quick", action="store_true", help="reduced suite, <= 5 min on 2 CPU cores")
+  p.add_argument("--families", default=None, help="comma list (default: all; --quick: reacher)")
+  p.add_argument("--algo", default=",".join(algos.ALGOS))
+  p.add_argument("--seeds", type=int, default=None)
+  p.add_argument("--episodes", type=int, default=None, help="override every family's budget")
+  p.add_argument("--num-envs", type=int, default=None, help="episodes per task per update")
+  p.add_argument("--alpha", type=float, default=None)
+  p.add_argument("--config", default=None)
+  p.add_argument("--seed", type=int, default=0)
+  p.add_argument("--no-speed", action="store_true")
+  p.add_argument("--resume", action="store_true")
+  p.add_argument("--results", default=str(results.ROOT))
+  p.set_defaults(run=main)
+
+
+def main(args: argparse.Namespace) -> None:
+  from bench.cli import UsageError, parse_list
+  if args.backend not in envs.BACKENDS:
+    raise UsageError(f"unknown backend {args.backend!r}; valid backends: {', '.join(envs.BACKENDS)}")
+  for name in ("seeds", "episodes", "num_envs"):
+    if getattr(args, name) is not None and getattr(args, name) <= 0:
+      raise UsageError(f"--{name.replace('_', '-')} must be positive, got {getattr(args, name)}")
+  root = Path(args.results)
+  started = time.perf_counter()
+  families = parse_list(args.families, tuple(envs.FAMILIES), "family") if args.families else (
+      QUICK["families"] if args.quick else tuple(envs.FAMILIES))
+  if args.quick:
+    print("REDUCED SUITE (--quick): "
+          f"{', '.join(families)}, {args.seeds or QUICK['seeds']} seeds, {args.episodes or QUICK['episodes']} "
+          "episodes per task; a smoke test of the whole pipeline, not the paper's budgets.")
+  if not args.no_speed:
+    batches = QUICK["batches"] if args.quick else tuple(int(b) for b in speed.DEFAULT_BATCHES.split(","))
+    rows = [speed.measure_physics(f"{f}-2", args.backend, b, 50 if args.quick else 100)
+            for f in (families[:1] if args.quick else families) for b in batches]
+    for r in rows:
+      print(f"speed {r['backend']} {r['task']} B={r['batch']}: env {r['env_steps_per_s']:.3g} steps/s"
+            f"{'' if r['valid'] else ' NONFINITE'}")
+    results.write_json(root / "speed" / results.card_slug() / f"{args.backend}.json", "speed",
+                       {"mode": "physics", "rows": rows, "reduced": args.quick, **results.provenance()})
+  for family in families:
+    train_args = argparse.Namespace(
+        algo=args.algo, family=family, tasks=None, backend=args.backend, config=args.config,
+        seeds=args.seeds or (QUICK["seeds"] if args.quick else None),
+        episodes=args.episodes or (QUICK["episodes"] if args.quick else BUDGETS[family]),
+        num_envs=args.num_envs, alpha=args.alpha, seed=args.seed)
+    job = train_cmd.job_from_args(train_args, reduced=args.quick)
+    for path in train_cmd.train(job, root / "runs", None, args.resume):
+      print(f"wrote {path}")
+  leaderboard.main(argparse.Namespace(results=str(root)))
+  plots.main(argparse.Namespace(results=str(root)))
+  print(f"{'REDUCED (--quick) ' if args.quick else ''}suite on {args.backend} done in "
+        f"{time.perf_counter() - started:.0f} s")
