@@ -60,7 +60,7 @@ class Config:
     out = {}
     for name, value in values.items():
       hint = hints[name]
-      if hint is tuple[int, ...]:
+      if hint == tuple[int, ...]:
         if not (isinstance(value, (list, tuple)) and all(type(v) is int for v in value)):
           raise ValueError(f"config key {name!r} must be a list of ints, got {value!r}")
         value = tuple(value)

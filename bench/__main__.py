@@ -12,10 +12,17 @@ COMMANDS = ("bench.envs_cmd", "bench.parity", "bench.speed", "bench.train", "ben
             "bench.leaderboard", "bench.plots")
 
 
+class Parser(argparse.ArgumentParser):
+  """Bad arguments: one line on stderr, exit code 2 (argparse would print the usage too)."""
+
+  def error(self, message):
+    self.exit(2, f"error: {message} (see: {self.prog} --help)\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
   import importlib
-  parser = argparse.ArgumentParser(prog="python -m bench", description=__doc__)
-  sub = parser.add_subparsers(dest="command", required=True, metavar="command")
+  parser = Parser(prog="python -m bench", description=__doc__)
+  sub = parser.add_subparsers(dest="command", required=True, metavar="command", parser_class=Parser)
   for module in COMMANDS:
     importlib.import_module(module).add_parser(sub)
   return parser

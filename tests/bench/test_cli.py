@@ -1,0 +1,75 @@
+"""Bad input: one line naming the valid values, exit code 2, no traceback, no partial file."""
+
+import json
+import subprocess
+import sys
+
+import pytest
+
+from bench.__main__ import main
+
+
+def run(argv, capsys):
+  with pytest.raises(SystemExit) as exit_info:
+    sys.exit(main(argv))
+  err = capsys.readouterr().err.strip()
+  return exit_info.value.code, err
+
+
+BAD = [
+    (["train", "--algo", "ppo"], "valid: a2c, mtac, distral-1col, distral-2col"),
+    (["train", "--tasks", "reacher-7"], "valid link counts are 2 to 4"),
+    (["train", "--tasks", "pusher-2"], "valid tasks: reacher-2"),
+    (["train", "--backend", "physx"], "valid backends: mujoco, mjx"),
+    (["train", "--seeds", "0"], "must be a positive integer"),
+    (["train", "--episodes", "-3"], "must be a positive integer"),
+    (["train", "--num-envs", "0"], "must be a positive integer"),
+    (["run", "--backend", "physx"], "valid backends"),
+    (["run", "--seeds", "0", "--no-speed"], "--seeds must be positive"),
+    (["speed", "--batch", "0"], "positive integers"),
+    (["speed", "--backend", "nope"], "valid: mujoco, mjx"),
+    (["parity", "--tasks", "grasp-1"], "valid"),
+]
+
+
+@pytest.mark.parametrize("argv,message", BAD, ids=[" ".join(a) for a, _ in BAD])
+def test_bad_arguments_get_one_line_and_exit_2(argv, message, capsys, tmp_path):
+  code, err = run(argv + ["--out" if argv[0] in ("train", "speed", "parity") else "--results", str(tmp_path)], capsys)
+  assert code == 2
+  assert len(err.splitlines()) == 1 and err.startswith("error:") and message in err, err
+  assert "Traceback" not in err
+  assert not any(tmp_path.iterdir())            # nothing written
+
+
+@pytest.mark.parametrize("config,message", [
+    ({"learnin_rate": 0.1}, "unknown config key(s) ['learnin_rate']; valid keys: episodes"),
+    ({"seeds": "many"}, "config key 'seeds' must be int, got str"),
+    ({"hidden": [40, "x"]}, "'hidden' must be a list of ints"),
+    ({"alpha": 2.0}, "alpha must be in [0, 1]"),
+])
+def test_bad_config_files(config, message, capsys, tmp_path):
+  path = tmp_path / "config.json"
+  path.write_text(json.dumps(config))
+  out = tmp_path / "runs"
+  code, err = run(["train", "--config", str(path), "--out", str(out)], capsys)
+  assert code == 2 and len(err.splitlines()) == 1 and message in err, err
+  assert not out.exists()
+
+
+def test_real_process_exit_code_and_no_traceback(tmp_path):
+  proc = subprocess.run([sys.executable, "-m", "bench", "train", "--algo", "nope", "--out", str(tmp_path)],
+                        capture_output=True, text=True)
+  assert proc.returncode == 2
+  assert proc.stderr.strip().splitlines()[-1].startswith("error: unknown algorithm")
+  assert "Traceback" not in proc.stderr
+
+
+def test_envs_command_lists_nine_tasks_and_one_padded_size_per_family(capsys):
+  assert main(["envs"]) == 0
+  out = capsys.readouterr().out
+  rows = [l.split() for l in out.splitlines() if l.split() and l.split()[0].count("-") == 1 and l.split()[0][-1].isdigit()]
+  assert [r[0] for r in rows] == [f"{f}-{n}" for f in ("reacher", "insert", "grasp") for n in (2, 3, 4)]
+  for family in ("reacher", "insert", "grasp"):
+    fam = [r for r in rows if r[0].startswith(family)]
+    assert len({r[1] for r in fam}) == 3 and len({r[3] for r in fam}) == 1
+  assert "mjx" in out and "available" in out
