@@ -140,13 +140,19 @@ def _write(job, trainer, logs, failure, wall, compile_s, out_dir) -> list[Path]:
                       "return": np.round(ret, 5).tolist(), "success": np.round(succ, 5).tolist(),
                       "env_steps": steps}
     fail = failure[:, a]
+    nonfinite_by_task = {t: _stack(logs, lambda c: np.asarray(c[a]["tasks"][i]["nonfinite"]))
+                         for i, t in enumerate(job.tasks)}
     payload = {
         "run_id": f"{algo}_{job.run_id}", "algo": algo, "tasks": list(job.tasks),
         "family": job.tasks[0].rsplit("-", 1)[0] if len({t.rsplit('-', 1)[0] for t in job.tasks}) == 1 else None,
         "backend": job.backend, "reduced": job.reduced, "seed": job.seed,
         "config": cfg.to_dict(), "updates": updates, "episodes_per_task": updates * cfg.num_envs,
         "curves": curves,
-        "nonfinite": [{"seed": int(s), "update": int(fail[s])} for s in np.flatnonzero(fail)],
+        # Seeds frozen by the NaN guard: the update it fired at and the tasks whose physics or
+        # reward went non-finite there (none listed: the loss or a gradient did).
+        "nonfinite": [{"seed": int(s), "update": int(fail[s]),
+                       "tasks": [t for t, x in nonfinite_by_task.items() if x[s, fail[s] - 1] > 0]}
+                      for s in np.flatnonzero(fail)],
         "timing": {"wall_s": round(wall, 2), "first_chunk_with_compile_s": round(compile_s, 2),
                    "trained_together": list(job.algos)},
         **results.provenance(),

@@ -1,0 +1,85 @@
+"""Results files: atomic, versioned, rejected with a clear message when unusable; the
+leaderboard and plots are a pure function of the files."""
+
+import json
+import sys
+
+import numpy as np
+import pytest
+
+from bench import leaderboard, results
+from bench.__main__ import main
+
+
+def fake_run(algo, seeds=4, points=20, reduced=False, level=0.5, backend="mjx"):
+  rng = np.random.default_rng(hash(algo) % 2**32)
+  episodes = list(range(5, 5 * points + 1, 5))
+  curves = {f"reacher-{n}": {
+      "episodes": episodes,
+      "success": np.clip(rng.normal(level, 0.1, (seeds, points)), 0, 1).round(4).tolist(),
+      "return": rng.normal(-30, 3, (seeds, points)).round(3).tolist(), "env_steps": 1.0}
+      for n in (2, 3, 4)}
+  return {"run_id": f"{algo}_x", "algo": algo, "tasks": list(curves), "family": "reacher",
+          "backend": backend, "reduced": reduced, "seed": 0, "config": {}, "updates": points,
+          "episodes_per_task": 5 * points, "curves": curves, "nonfinite": [],
+          "timing": {}, "device": "cpu-2cores", "versions": {"jax": "0", "mujoco": "0"},
+          "command": "test", "created": "2026-01-01T00:00:00+00:00"}
+
+
+@pytest.fixture
+def root(tmp_path):
+  for algo, level in (("mtac", 0.9), ("a2c", 0.4)):
+    results.write_json(tmp_path / "runs" / f"{algo}.json", "run", fake_run(algo, level=level))
+  results.write_json(tmp_path / "runs" / "quick.json", "run", fake_run("a2c", reduced=True))
+  return tmp_path
+
+
+def test_write_is_atomic_and_leaves_no_temporary_files(tmp_path):
+  path = results.write_json(tmp_path / "a.json", "run", {"x": 1})
+  assert json.loads(path.read_text())["schema"] == results.SCHEMA_VERSION
+  with pytest.raises(ValueError):       # NaN is not JSON: nothing is written
+    results.write_json(tmp_path / "b.json", "run", {"x": float("nan")})
+  assert sorted(p.name for p in tmp_path.iterdir()) == ["a.json"]
+
+
+def test_leaderboard_is_deterministic_and_keeps_quick_runs_apart(root, capsys):
+  assert main(["leaderboard", "--results", str(root)]) == 0
+  first = (root / "LEADERBOARD.md").read_bytes()
+  assert main(["leaderboard", "--results", str(root)]) == 0
+  assert (root / "LEADERBOARD.md").read_bytes() == first
+  text = first.decode()
+  full, quick = text.split("## Reduced runs")
+  assert "| reacher-2 | mtac |" in full and full.index("| reacher-2 | mtac |") < full.index("| reacher-2 | a2c |")
+  assert "| reacher-2 | a2c |" in quick.split("## Speed")[0]
+
+
+def test_leaderboard_statistics():
+  x = np.array([0.0, 0.2, 0.4, 0.6, 0.8, 1.0, 1.0, 1.0])
+  assert leaderboard.iqm(x) == pytest.approx(np.mean([0.4, 0.6, 0.8, 1.0]))
+  lo, hi = leaderboard.bootstrap_ci(x)
+  assert lo < x.mean() < hi and 0 <= lo and hi <= 1
+  curve = np.array([[0.0, 0.0, 1.0, 1.0]])
+  assert leaderboard.final(curve)[0] == 1.0
+  assert leaderboard.episodes_to(np.array([10, 20, 30, 40]), np.array([0.1, 0.5, 0.95, 1.0]), 0.9) == 30
+
+
+@pytest.mark.parametrize("content,message", [
+    ('{"schema": 1, "kind": "run", "algo"', "not a valid JSON results file"),
+    ("hello", "not a valid JSON results file"),
+    ('{"schema": 99, "kind": "run"}', "results schema 99 is not supported"),
+    ('{"algo": "mtac"}', "not a linkarm results file"),
+])
+@pytest.mark.parametrize("command", ["leaderboard", "plot"])
+def test_unusable_results_files_are_rejected_in_one_line(root, content, message, command, capsys):
+  (root / "runs" / "bad.json").write_text(content)
+  with pytest.raises(SystemExit) as e:
+    sys.exit(main([command, "--results", str(root)]))
+  err = capsys.readouterr().err.strip()
+  assert e.value.code == 2 and len(err.splitlines()) == 1 and message in err and "bad.json" in err
+  assert not (root / "LEADERBOARD.md").exists() and not (root / "plots").exists()
+
+
+def test_plots_are_written(root, capsys):
+  assert main(["plot", "--results", str(root)]) == 0
+  names = sorted(p.name for p in (root / "plots").iterdir())
+  assert names == ["curves_reacher_mjx.png", "curves_reacher_mjx_quick.png"]

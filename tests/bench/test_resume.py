@@ -1,0 +1,48 @@
+"""Kill a training run with SIGKILL mid-way, resume it, and get the same curves bit for bit."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+ARGS = ["-m", "bench", "train", "--algo", "a2c", "--tasks", "reacher-2",
+        "--backend", "mujoco", "--seeds", "2", "--episodes", "24", "--no-progress"]
+
+
+def train(out: Path, *extra) -> subprocess.Popen:
+  config = out.parent / "config.json"
+  config.write_text(json.dumps({"chunk": 2}))   # a checkpoint every 2 updates
+  return subprocess.Popen([sys.executable, *ARGS, "--config", str(config), "--out", str(out), *extra],
+                          stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                          env={**os.environ, "JAX_PLATFORMS": "cpu"})
+
+
+def curves(out: Path) -> dict:
+  return {p.name: json.loads(p.read_text())["curves"] for p in sorted(out.glob("*.json"))}
+
+
+def test_sigkill_then_resume_gives_the_same_curves(tmp_path):
+  straight = tmp_path / "straight"
+  proc = train(straight)
+  assert proc.wait(timeout=600) == 0, proc.stdout.read()
+
+  killed, ckpts = tmp_path / "killed", tmp_path / "ckpt"
+  proc = train(killed, "--checkpoint-dir", str(ckpts))
+  deadline = time.time() + 600
+  while not any(ckpts.glob("*.npz")) and time.time() < deadline and proc.poll() is None:
+    time.sleep(0.01)
+  time.sleep(0.3)                      # a chunk or two further, so the kill lands mid-run
+  proc.send_signal(signal.SIGKILL)
+  proc.wait()
+  assert proc.returncode == -signal.SIGKILL, "the run finished before it could be killed"
+  assert not killed.exists() or not any(killed.glob("*.json"))   # no partial results file
+
+  proc = train(killed, "--checkpoint-dir", str(ckpts), "--resume")
+  out = proc.communicate(timeout=600)[0]
+  assert proc.returncode == 0, out
+  assert "resumed" in out
+  assert curves(killed) == curves(straight)
+  assert not any(ckpts.glob("*.npz"))  # a finished run removes its checkpoint
