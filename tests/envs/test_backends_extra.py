@@ -1,0 +1,159 @@
+"""The warp and Brax backends: jit, nested vmap, parity against MuJoCo C, and clear refusals.
+
+Runtime: compiling dominates (MJX's Warp path about 5-15 s per task program once Warp's kernels are
+cached under ~/.cache/warp, about 40 s more on a cold cache; Brax generalized about 10-25 s per
+task), so parity runs on reacher-2, insert-2 and grasp-2 only (one task per family, the 2-link arm
+whose insert opening is tightest), not all nine: about 2.5 minutes on 2 CPU cores. All nine were
+checked by hand for warp with bench.parity.compare (max error <= 3.5e-6).
+
+Tolerances (max |qpos - qpos_ref| over parity's four 150-step rollouts, rad or m):
+- warp: the same numbers as MJX impl=jax against MuJoCo C (tests/envs/test_parity.py), for the
+  same reasons: float32 against float64, and with contacts the same soft-contact model and Newton
+  solver with a fixed iteration budget and float32 collision routines. Measured <= 3.4e-6 on all
+  nine tasks, so 1e-4 / 1e-3 leave a 30x / 300x margin and a modelling difference (>1e-2) fails.
+- brax-generalized: without contacts 1e-4 as above (measured 2.4e-6: it runs with an exact mass
+  inverse and implicit damping, MuJoCo's Euler). With contacts and joint limits its own solver
+  (pyramid with sliding friction only, approximate diagonal, projected gradient) differs from
+  MuJoCo's, so: 1e-2 over the first 10 steps (measured 7e-7 on insert-2, 3.6e-3 on grasp-2, where
+  the finger starts on its joint limit) and 0.3 over 150 steps (measured 0.12 on insert-2, 0.08 on
+  grasp-2). Missing contacts would be far outside that: the wall changes the swept arm's angles by
+  2.6 rad against the free arm, and the sweep pushes the ball 0.45 m.
+- brax-positional and brax-spring must refuse every task with the documented ValueError (they
+  ignore joint damping and armature, which every task has).
+NaN or Inf is never hidden: parity's `nonfinite_steps` must be 0.
+"""
+
+import functools
+
+import jax
+import numpy as np
+import pytest
+
+import envs
+from bench import parity
+from envs.env import rollout
+
+STEPS = 150
+TASKS = ("reacher-2", "insert-2", "grasp-2")
+
+
+def needs(backend):
+  return pytest.mark.skipif(backend not in envs.available_backends(),
+                            reason=f"backend {backend} is not installed")
+
+
+@functools.lru_cache(maxsize=None)
+def reference(task):
+  return parity.trajectory(task, parity.REFERENCE, STEPS)
+
+
+def nested_trajectory(task, backend):
+  """parity.trajectory's four rollouts, as a 2 x 2 nested vmap (envs x seeds in the trainer)."""
+  env = envs.make(task, backend=backend)
+  qpos, qvel, keys, actions = parity.scenario_batch(env, STEPS, seed=0)
+
+  def run(q, v, key, a):
+    state = env.reset(key)
+    state = state.replace(pipeline_state=env.physics.init(q, v))
+    return env.physics.qpos(rollout(env, state, a).pipeline_state)
+
+  pairs = lambda x: x.reshape((2, 2) + x.shape[1:])
+  out = jax.jit(jax.vmap(jax.vmap(run)))(pairs(qpos), pairs(qvel), pairs(keys), pairs(actions))
+  return np.asarray(out).reshape((4,) + out.shape[2:])
+
+
+def check_parity(task, backend, tolerance, early_tolerance=None):
+  row = parity.compare(task, backend, steps=STEPS, reference=reference(task))
+  assert row["nonfinite_steps"] == 0, row
+  assert row["max_error"] < tolerance, row
+  if early_tolerance is not None:
+    assert row["error_at"]["10"] < early_tolerance, row
+
+
+# --- warp ------------------------------------------------------------------------------------
+
+WARP_TOLERANCE = {"reacher": 1e-4, "insert": 1e-3, "grasp": 1e-3}
+
+
+@needs("warp")
+@pytest.mark.parametrize("task", TASKS)
+def test_warp_matches_mujoco(task):
+  check_parity(task, "warp", WARP_TOLERANCE[task.split("-")[0]])
+
+
+@needs("warp")
+def test_warp_nested_vmap_with_contacts():
+  """Nested vmaps fold into one batch whose contact buffer holds all four worlds: the sweeps
+  into the wall must come out as in MuJoCo C, with no overflow (which would be NaN)."""
+  q = nested_trajectory("insert-2", "warp")
+  assert np.isfinite(q).all()
+  assert np.abs(q - reference("insert-2")).max() < WARP_TOLERANCE["insert"]
+
+
+@needs("warp")
+def test_warp_single_world_jit():
+  env = envs.make("reacher-2", backend="warp")
+  qpos, qvel, keys, actions = parity.scenario_batch(env, 20, seed=0)
+  state = jax.jit(env.reset)(keys[0]).replace(pipeline_state=env.physics.init(qpos[0], qvel[0]))
+  q = np.asarray(jax.jit(lambda s, a: env.physics.qpos(rollout(env, s, a).pipeline_state))(state, actions[0]))
+  assert np.abs(q - reference("reacher-2")[0, :20]).max() < WARP_TOLERANCE["reacher"]
+
+
+@needs("warp")
+def test_warp_buffer_overflow_is_nan(monkeypatch):
+  """With a contact buffer made too small on purpose, worlds go NaN (not silently contact-free);
+  with the derived bound, the same steps stay finite."""
+  from envs.backends import warp as warp_backend
+  mj_model = envs.make("insert-2", backend="mujoco").mj_model
+  qpos = jax.numpy.tile(jax.numpy.array([0.35, 0.0]), (3, 1))   # the outer link across the wall
+
+  def final_qpos():
+    physics = warp_backend.make(mj_model, frame_skip=2)
+    state = jax.vmap(physics.init)(qpos, jax.numpy.zeros_like(qpos))
+    step = jax.jit(jax.vmap(physics.step))
+    for _ in range(5):
+      state = step(state, -jax.numpy.ones((3, 2)))
+    return np.asarray(state.qpos)
+
+  assert np.isfinite(final_qpos()).all()
+  true_sizes = warp_backend.buffer_sizes
+  monkeypatch.setattr(warp_backend, "buffer_sizes", lambda m: (0, true_sizes(m)[1]))
+  assert np.isnan(final_qpos()).any()
+
+
+def test_warp_buffer_bounds():
+  """Per-world contact bound: 2 per capsule-box pair (insert), 1 per capsule-sphere (grasp)."""
+  from envs.backends.warp import buffer_sizes
+  model = lambda t: envs.make(t, backend="mujoco").mj_model
+  assert buffer_sizes(model("reacher-3"))[0] == 0
+  assert buffer_sizes(model("insert-2"))[0] == 2 * 2 * 2     # 2 links x 2 wall boxes
+  assert buffer_sizes(model("grasp-2"))[0] == 2 + 3          # 2 links + palm + 2 fingers
+
+
+# --- brax ------------------------------------------------------------------------------------
+
+@needs("brax-generalized")
+@pytest.mark.parametrize("task", TASKS)
+def test_brax_generalized_near_mujoco(task):
+  if task.startswith("reacher"):
+    check_parity(task, "brax-generalized", 1e-4)
+  else:
+    check_parity(task, "brax-generalized", 0.3, early_tolerance=1e-2)
+
+
+@needs("brax-generalized")
+def test_brax_generalized_nested_vmap():
+  q = nested_trajectory("reacher-2", "brax-generalized")
+  assert np.isfinite(q).all()
+  assert np.abs(q - reference("reacher-2")).max() < 1e-4
+
+
+@pytest.mark.parametrize("pipeline", ["positional", "spring"])
+@pytest.mark.parametrize("task", envs.TASKS)
+def test_brax_maximal_pipelines_refuse(pipeline, task):
+  backend = f"brax-{pipeline}"
+  if backend not in envs.available_backends():
+    pytest.skip(f"backend {backend} is not installed")
+  with pytest.raises(ValueError, match=f"{task}: the {backend} backend cannot express .*joint damping"
+                                        f".*joint armature"):
+    envs.make(task, backend=backend)
