@@ -3,13 +3,19 @@
 from __future__ import annotations
 
 import argparse
+import os
 import sys
+
+# Offscreen rendering picks its GL when mujoco is first imported: EGL with a GPU, else OSMesa.
+if "render" in sys.argv[1:2]:
+  os.environ.setdefault("MUJOCO_GL", "egl" if os.path.exists("/dev/nvidia0") else "osmesa")
+  os.environ.setdefault("PYOPENGL_PLATFORM", os.environ["MUJOCO_GL"])
 
 from bench import cli
 
 # Each command is one module with add_parser(subparsers); list it here once.
 COMMANDS = ("bench.envs_cmd", "bench.parity", "bench.speed", "bench.train", "bench.study",
-            "bench.leaderboard", "bench.plots")
+            "bench.leaderboard", "bench.plots", "bench.render")
 
 
 class Parser(argparse.ArgumentParser):

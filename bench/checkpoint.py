@@ -47,3 +47,16 @@ def _from_numpy(x, ref):
   if jax.dtypes.issubdtype(ref.dtype, jax.dtypes.prng_key):
     return jax.random.wrap_key_data(x, impl=jax.random.key_impl(ref))
   return jax.numpy.asarray(x, dtype=ref.dtype)
+
+
+def save_tree(path: Path, tree) -> None:
+  """A pytree's leaves alone (e.g. trained parameters), atomically."""
+  buffer = io.BytesIO()
+  np.savez(buffer, *[_to_numpy(x) for x in jax.tree.leaves(tree)])
+  write_text(path, buffer.getvalue())
+
+
+def load_tree(path: Path, like):
+  with np.load(path) as f:
+    leaves = [_from_numpy(f[f"arr_{i}"], ref) for i, ref in enumerate(jax.tree.leaves(like))]
+  return jax.tree.unflatten(jax.tree.structure(like), leaves)

@@ -90,7 +90,7 @@ def train(job: Job, out_dir: Path = results.ROOT / "runs", checkpoint_dir: Path 
       break
   bar.close()
   wall = time.perf_counter() - started
-  paths = _write(job, trainer, logs, np.asarray(state.failure), wall, compile_s or 0.0, out_dir)
+  paths = _write(job, trainer, logs, np.asarray(state.failure), state.params, wall, compile_s or 0.0, out_dir)
   if ckpt.exists() and not np.asarray(state.failure).any():
     ckpt.unlink()
   return paths
@@ -123,7 +123,7 @@ def _bin(x: np.ndarray, points: int) -> tuple[np.ndarray, np.ndarray]:
   return edges[1:], binned
 
 
-def _write(job, trainer, logs, failure, wall, compile_s, out_dir) -> list[Path]:
+def _write(job, trainer, logs, failure, params, wall, compile_s, out_dir) -> list[Path]:
   cfg = trainer.config
   updates = min(cfg.updates, sum(np.asarray(l[0]["loss"]).shape[1] for l in logs)) if logs else 0
   paths = []
@@ -157,7 +157,10 @@ def _write(job, trainer, logs, failure, wall, compile_s, out_dir) -> list[Path]:
                    "trained_together": list(job.algos)},
         **results.provenance(),
     }
-    paths.append(results.write_json(out_dir / f"{payload['run_id']}.json", "run", payload))
+    path = results.write_json(out_dir / f"{payload['run_id']}.json", "run", payload)
+    # Seed 0's final parameters, for `bench render --run` (a few hundred kB at most).
+    checkpoint.save_tree(path.with_suffix(".params.npz"), jax.tree.map(lambda x: x[0], params[a]))
+    paths.append(path)
   rate = total_steps / max(wall - compile_s, 1e-9)
   print(f"{total_steps:.3g} env steps (inside episodes, all algorithms, tasks and seeds) in "
         f"{wall:.1f} s, {compile_s:.1f} s of it the first chunk with compile: "

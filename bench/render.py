@@ -1,0 +1,100 @@
+"""`python -m bench render --task T [--run R]`: a GIF (or one PNG) of an arm, rendered offscreen.
+
+Without --run the policy is uniform random; with --run (a results/runs/*.json file) it is the
+mean action of that run's trained policy for the task (seed 0's parameters, saved next to the
+results file as <run-id>.params.npz). Physics: MuJoCo C, from the same env API.
+Offscreen GL: EGL where a GPU is present, else OSMesa (Debian: apt-get install libosmesa6);
+set MUJOCO_GL to choose.
+"""
+
+from __future__ import annotations
+
+import argparse
+import io
+from pathlib import Path
+
+import imageio.v2 as imageio
+import jax
+import jax.numpy as jnp
+import mujoco
+import numpy as np
+
+import envs
+from bench import results
+from bench.cli import UsageError
+
+
+def policy_from_run(run_path: Path, task: str):
+  """mean-action policy obs -> action of `task` in the run (seed 0)."""
+  import algos
+  from bench import checkpoint
+  run = results.load_json(run_path, "run")
+  if task not in run["tasks"]:
+    raise UsageError(f"{run_path} trained {', '.join(run['tasks'])}, not {task}")
+  params_path = run_path.with_suffix(".params.npz")
+  if not params_path.exists():
+    raise UsageError(f"{params_path} is missing: re-run the training to save its parameters")
+  config = algos.Config.from_dict({k: (tuple(v) if isinstance(v, list) else v) for k, v in run["config"].items()})
+  algo = algos.make(run["algo"], config, [envs.parse_task(t) for t in run["tasks"]])
+  params = checkpoint.load_tree(params_path, algo.init(jax.random.key(0)))
+  i = run["tasks"].index(task)
+  return jax.jit(lambda obs: jnp.clip(algo.policy(params, i, obs)[0], -1, 1))
+
+
+def frames(task: str, policy, steps: int, size: int, seed: int):
+  env = envs.make(task, backend="mujoco")
+  model = env.mj_model
+  data = mujoco.MjData(model)
+  renderer = mujoco.Renderer(model, size, size)
+  state = env.reset(jax.random.key(seed))
+  step = jax.jit(env.step)
+  key = jax.random.key(seed + 1)
+  out = []
+  try:
+    for t in range(steps):
+      data.qpos[:] = np.asarray(state.pipeline_state.qpos)
+      mujoco.mj_forward(model, data)
+      renderer.update_scene(data, camera="top")
+      out.append(renderer.render())
+      if t == steps - 1 or bool(state.done):
+        break
+      key, k = jax.random.split(key)
+      action = policy(state.obs) if policy else jax.random.uniform(k, (env.action_size,), minval=-1, maxval=1)
+      state = step(state, action)
+  finally:
+    renderer.close()
+  return out
+
+
+def add_parser(sub):
+  p = sub.add_parser("render", help="a GIF of a policy (random without --run), rendered offscreen")
+  p.add_argument("--task", required=True, help=f"one of {', '.join(envs.TASKS)}")
+  p.add_argument("--run", dest="run_file", default=None, help="a results/runs/*.json file")
+  p.add_argument("--steps", type=int, default=None, help="default: the episode length")
+  p.add_argument("--size", type=int, default=320)
+  p.add_argument("--seed", type=int, default=0)
+  p.add_argument("--png", action="store_true", help="write only the first frame, as a PNG")
+  p.add_argument("--out", default=None, help="default: results/videos/<task>.gif")
+  p.set_defaults(run=main)
+
+
+def main(args: argparse.Namespace) -> None:
+  spec = envs.parse_task(args.task)
+  policy = policy_from_run(Path(args.run_file), args.task) if args.run_file else None
+  steps = 1 if args.png else (args.steps or spec.episode_length)
+  try:
+    images = frames(args.task, policy, steps, args.size, args.seed)
+  except Exception as e:   # no GL: say how to get one
+    if "GL" in type(e).__name__ or "gl" in str(e).lower() or isinstance(e, (AttributeError, TypeError)):
+      raise UsageError(f"offscreen rendering failed ({e}); on a machine without a GPU install "
+                       "OSMesa (apt-get install libosmesa6) or set MUJOCO_GL") from None
+    raise
+  suffix = ".png" if args.png else ".gif"
+  out = Path(args.out or results.ROOT / "videos" / f"{args.task}{'_' + Path(args.run_file).stem if args.run_file else ''}{suffix}")
+  buffer = io.BytesIO()
+  if args.png:
+    imageio.imwrite(buffer, images[0], format="png")
+  else:
+    imageio.mimwrite(buffer, images, format="gif", duration=spec.control_dt * 1000, loop=0)
+  results.write_text(out, buffer.getvalue())
+  print(f"wrote {out} ({len(images)} frame{'s' * (len(images) > 1)})")
