@@ -86,8 +86,10 @@ class Trainer:
       state, alive = carry
       action = act(k, state.obs)
       nxt = jax.vmap(env.step)(state, action)
+      # Non-finite physics, or a non-finite action (MuJoCo C would quietly reset on it).
+      nonfinite = jnp.maximum(nxt.metrics["nonfinite"], (~jnp.isfinite(action).all(-1)).astype(jnp.float32))
       out = (state.obs, action, nxt.reward, nxt.done * (1 - nxt.info["truncation"]), alive,
-             nxt.metrics["success"], nxt.metrics["nonfinite"])
+             nxt.metrics["success"], nonfinite)
       return (nxt, alive * (1 - nxt.done)), out
 
     (last, _), traj = jax.lax.scan(step, (state, jnp.ones(A * E)),

@@ -64,9 +64,15 @@ def episodes_to(episodes: np.ndarray, mean_success: np.ndarray, level: float):
 
 
 def task_row(run: dict, task: str) -> dict:
+  """One leaderboard row; seeds the NaN guard flagged are left out (and counted)."""
   c = run["curves"][task]
   episodes = np.asarray(c["episodes"], float)
-  success, ret = np.asarray(c["success"], float), np.asarray(c["return"], float)
+  flagged = {f["seed"] for f in run.get("nonfinite", [])}
+  keep = [s for s in range(len(c["success"])) if s not in flagged]
+  if not keep:
+    raise results.ResultsError(f"{run['run_id']}: every seed went non-finite; nothing to rank")
+  success = np.asarray([c["success"][s] for s in keep], float)
+  ret = np.asarray([c["return"][s] for s in keep], float)
   fs, fr = final(success), final(ret)
   mean_curve = smooth(success.mean(axis=0))
   return {

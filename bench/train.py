@@ -123,6 +123,11 @@ def _bin(x: np.ndarray, points: int) -> tuple[np.ndarray, np.ndarray]:
   return edges[1:], binned
 
 
+def _json_curve(x: np.ndarray) -> list:
+  """Rounded, with non-finite points (a seed the NaN guard froze) as null: never a NaN."""
+  return [[round(float(v), 5) if np.isfinite(v) else None for v in row] for row in x]
+
+
 def _write(job, trainer, logs, failure, params, wall, compile_s, out_dir) -> list[Path]:
   cfg = trainer.config
   updates = min(cfg.updates, sum(np.asarray(l[0]["loss"]).shape[1] for l in logs)) if logs else 0
@@ -131,13 +136,17 @@ def _write(job, trainer, logs, failure, params, wall, compile_s, out_dir) -> lis
   for a, algo in enumerate(job.algos):
     curves = {}
     for i, task in enumerate(job.tasks):
-      get = lambda key: _stack(logs, lambda c: np.asarray(c[a]["tasks"][i][key]))[:, :updates]
+      def get(key):
+        x = _stack(logs, lambda c: np.asarray(c[a]["tasks"][i][key]))[:, :updates].astype(float)
+        for s in np.flatnonzero(failure[:, a]):   # a frozen seed has no curve from its failure on
+          x[s, failure[s, a] - 1:] = np.nan
+        return x
       ends, ret = _bin(get("return"), CURVE_POINTS)
       _, succ = _bin(get("success"), CURVE_POINTS)
-      steps = float(get("steps").sum())
+      steps = float(np.nansum(get("steps")))
       total_steps += steps
       curves[task] = {"episodes": (ends * cfg.num_envs).tolist(),
-                      "return": np.round(ret, 5).tolist(), "success": np.round(succ, 5).tolist(),
+                      "return": _json_curve(ret), "success": _json_curve(succ),
                       "env_steps": steps}
     fail = failure[:, a]
     nonfinite_by_task = {t: _stack(logs, lambda c: np.asarray(c[a]["tasks"][i]["nonfinite"]))

@@ -1,0 +1,34 @@
+"""A NaN forced into one seed is reported by task, seed and update; the other seeds' results
+stay, and the leaderboard leaves the flagged seed out and says so."""
+
+import json
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from algos.config import Config
+from algos.train import Trainer
+from bench import leaderboard
+from bench.train import Job, train
+
+
+def test_forced_nan_in_one_seed(tmp_path, monkeypatch, capsys):
+  init = Trainer.init
+
+  def poisoned_init(self, key):   # seed 1's parameters are NaN from the start
+    state = init(self, key)
+    return state.replace(params=jax.tree.map(lambda x: x.at[1].set(jnp.nan), state.params))
+
+  monkeypatch.setattr(Trainer, "init", poisoned_init)
+  job = Job(Config(seeds=3, episodes=4, chunk=2), ("a2c",), ("reacher-2",), "mujoco")
+  [path] = train(job, tmp_path / "runs", progress=False)
+  out = capsys.readouterr().out
+  assert "a2c on reacher-2 [mujoco], seed 1, at update 1" in out
+  run = json.loads(path.read_text())
+  assert run["nonfinite"] == [{"seed": 1, "update": 1, "tasks": ["reacher-2"]}]
+  success = run["curves"]["reacher-2"]["return"]
+  assert all(v is None for v in success[1])                      # flagged: null, never NaN
+  assert all(np.isfinite(v) for s in (0, 2) for v in success[s])  # the others are kept
+  row = leaderboard.task_row(run, "reacher-2")
+  assert row["seeds"] == 2 and row["nonfinite"] == 1
