@@ -105,6 +105,33 @@ def _broadcast(args, batched, size):
   return [x if b else jnp.broadcast_to(x, (size,) + x.shape) for x, b in zip(args, batched)]
 
 
+def fold_worlds(worlds_step):
+  """A one-world function from `worlds_step`, which takes arrays with a leading axis of N worlds
+  (N static) and returns a tuple of such arrays. Under vmap, nested vmaps included, every world
+  of the traced program reaches one `worlds_step` call: each level's custom batching rule folds
+  its axis into the leading one (unbatched arguments are broadcast)."""
+  @jax.custom_batching.custom_vmap
+  def many(*args):
+    return tuple(worlds_step(*args))
+
+  @many.def_vmap
+  def many_vmap(axis_size, in_batched, *args):
+    args = _broadcast(args, in_batched, axis_size)
+    out = many(*(x.reshape((-1,) + x.shape[2:]) for x in args))
+    return tuple(o.reshape((axis_size, -1) + o.shape[1:]) for o in out), tuple(True for _ in out)
+
+  @jax.custom_batching.custom_vmap
+  def single(*args):
+    return tuple(o[0] for o in worlds_step(*(x[None] for x in args)))
+
+  @single.def_vmap
+  def single_vmap(axis_size, in_batched, *args):
+    out = many(*_broadcast(args, in_batched, axis_size))
+    return out, tuple(True for _ in out)
+
+  return single
+
+
 @register_backend("warp", requires=("mujoco.mjx", "warp"), description="MJX, impl=warp (JAX FFI)")
 def make(mj_model, frame_skip: int, batch_size: int = 1) -> Physics:
   del batch_size   # the buffers are sized from the traced batch itself (see above)
@@ -139,25 +166,7 @@ def make(mj_model, frame_skip: int, batch_size: int = 1) -> Physics:
 
     return jax.vmap(one)(qpos, qvel, warm, ctrl)
 
-  # The worlds of nested vmaps are folded into one leading axis, so that `worlds_step` (and the
-  # contact buffer) sees all of them at once.
-  @jax.custom_batching.custom_vmap
-  def many(qpos, qvel, warm, ctrl):
-    return worlds_step(qpos, qvel, warm, ctrl)
-
-  @many.def_vmap
-  def many_vmap(axis_size, in_batched, *args):
-    args = _broadcast(args, in_batched, axis_size)
-    out = many(*(x.reshape((-1,) + x.shape[2:]) for x in args))
-    return tuple(o.reshape((axis_size, -1) + o.shape[1:]) for o in out), (True, True, True)
-
-  @jax.custom_batching.custom_vmap
-  def single(qpos, qvel, warm, ctrl):
-    return tuple(o[0] for o in worlds_step(qpos[None], qvel[None], warm[None], ctrl[None]))
-
-  @single.def_vmap
-  def single_vmap(axis_size, in_batched, *args):
-    return many(*_broadcast(args, in_batched, axis_size)), (True, True, True)
+  single = fold_worlds(worlds_step)
 
   def init(qpos, qvel):
     return WarpState(qpos, qvel, jnp.zeros_like(qvel))

@@ -1,16 +1,18 @@
-"""The warp and Brax backends: jit, nested vmap, parity against MuJoCo C, and clear refusals.
+"""The warp, mujoco-warp and Brax backends: jit, nested vmap, parity against MuJoCo C, refusals.
 
-Runtime: compiling dominates (MJX's Warp path about 5-15 s per task program once Warp's kernels are
-cached under ~/.cache/warp, about 40 s more on a cold cache; Brax generalized about 10-25 s per
-task), so parity runs on reacher-2, insert-2 and grasp-2 only (one task per family, the 2-link arm
-whose insert opening is tightest), not all nine: about 2.5 minutes on 2 CPU cores. All nine were
-checked by hand for warp with bench.parity.compare (max error <= 3.5e-6).
+Runtime: compiling dominates (MJX's Warp path about 5-15 s per task program once Warp's kernels
+are cached under ~/.cache/warp, 40-50 s more on a cold cache for each of MJX's and mujoco_warp's
+kernel sets; Brax generalized about 10-25 s per task; mujoco-warp's programs are one custom call
+each and compile in seconds), so parity runs on reacher-2, insert-2 and grasp-2 only (one task per
+family, the 2-link arm whose insert opening is tightest), not all nine: about 2 minutes on 2 CPU
+cores. All nine were checked by hand for warp with bench.parity.compare (max error <= 3.5e-6).
 
 Tolerances (max |qpos - qpos_ref| over parity's four 150-step rollouts, rad or m):
-- warp: the same numbers as MJX impl=jax against MuJoCo C (tests/envs/test_parity.py), for the
-  same reasons: float32 against float64, and with contacts the same soft-contact model and Newton
-  solver with a fixed iteration budget and float32 collision routines. Measured <= 3.4e-6 on all
-  nine tasks, so 1e-4 / 1e-3 leave a 30x / 300x margin and a modelling difference (>1e-2) fails.
+- warp and mujoco-warp: the numbers of MJX impl=jax against MuJoCo C (tests/envs/test_parity.py),
+  for the same reasons: float32 against float64, and with contacts the same soft-contact model and
+  Newton solver with a fixed iteration budget and float32 collision routines. Measured <= 3.4e-6
+  (warp, all nine tasks; mujoco-warp, the three tested), so 1e-4 / 1e-3 leave a 30x / 300x margin
+  and a modelling difference (>1e-2) fails.
 - brax-generalized: without contacts 1e-4 as above (measured 2.4e-6: it runs with an exact mass
   inverse and implicit damping, MuJoCo's Euler). With contacts and joint limits its own solver
   (pyramid with sliding friction only, approximate diagonal, projected gradient) differs from
@@ -70,45 +72,51 @@ def check_parity(task, backend, tolerance, early_tolerance=None):
     assert row["error_at"]["10"] < early_tolerance, row
 
 
-# --- warp ------------------------------------------------------------------------------------
+# --- warp, mujoco-warp -------------------------------------------------------------------------
 
 WARP_TOLERANCE = {"reacher": 1e-4, "insert": 1e-3, "grasp": 1e-3}
+WARP_PARITY = [(b, t) for b in ("warp", "mujoco-warp") for t in TASKS]
 
 
-@needs("warp")
-@pytest.mark.parametrize("task", TASKS)
-def test_warp_matches_mujoco(task):
-  check_parity(task, "warp", WARP_TOLERANCE[task.split("-")[0]])
+def warp_module(backend):
+  import importlib
+  return importlib.import_module({"warp": "envs.backends.warp",
+                                  "mujoco-warp": "envs.backends.mujoco_warp"}[backend])
 
 
-@needs("warp")
-def test_warp_nested_vmap_with_contacts():
+@pytest.mark.parametrize("backend,task", [pytest.param(b, t, marks=needs(b)) for b, t in WARP_PARITY])
+def test_warp_matches_mujoco(backend, task):
+  check_parity(task, backend, WARP_TOLERANCE[task.split("-")[0]])
+
+
+@pytest.mark.parametrize("backend", [pytest.param(b, marks=needs(b)) for b in ("warp", "mujoco-warp")])
+def test_warp_nested_vmap_with_contacts(backend):
   """Nested vmaps fold into one batch whose contact buffer holds all four worlds: the sweeps
   into the wall must come out as in MuJoCo C, with no overflow (which would be NaN)."""
-  q = nested_trajectory("insert-2", "warp")
+  q = nested_trajectory("insert-2", backend)
   assert np.isfinite(q).all()
   assert np.abs(q - reference("insert-2")).max() < WARP_TOLERANCE["insert"]
 
 
-@needs("warp")
-def test_warp_single_world_jit():
-  env = envs.make("reacher-2", backend="warp")
+@pytest.mark.parametrize("backend", [pytest.param(b, marks=needs(b)) for b in ("warp", "mujoco-warp")])
+def test_warp_single_world_jit(backend):
+  env = envs.make("reacher-2", backend=backend)
   qpos, qvel, keys, actions = parity.scenario_batch(env, 20, seed=0)
   state = jax.jit(env.reset)(keys[0]).replace(pipeline_state=env.physics.init(qpos[0], qvel[0]))
   q = np.asarray(jax.jit(lambda s, a: env.physics.qpos(rollout(env, s, a).pipeline_state))(state, actions[0]))
   assert np.abs(q - reference("reacher-2")[0, :20]).max() < WARP_TOLERANCE["reacher"]
 
 
-@needs("warp")
-def test_warp_buffer_overflow_is_nan(monkeypatch):
+@pytest.mark.parametrize("backend", [pytest.param(b, marks=needs(b)) for b in ("warp", "mujoco-warp")])
+def test_warp_buffer_overflow_is_nan(backend, monkeypatch):
   """With a contact buffer made too small on purpose, worlds go NaN (not silently contact-free);
   with the derived bound, the same steps stay finite."""
-  from envs.backends import warp as warp_backend
+  module = warp_module(backend)
   mj_model = envs.make("insert-2", backend="mujoco").mj_model
   qpos = jax.numpy.tile(jax.numpy.array([0.35, 0.0]), (3, 1))   # the outer link across the wall
 
   def final_qpos():
-    physics = warp_backend.make(mj_model, frame_skip=2)
+    physics = module.make(mj_model, frame_skip=2)
     state = jax.vmap(physics.init)(qpos, jax.numpy.zeros_like(qpos))
     step = jax.jit(jax.vmap(physics.step))
     for _ in range(5):
@@ -116,8 +124,8 @@ def test_warp_buffer_overflow_is_nan(monkeypatch):
     return np.asarray(state.qpos)
 
   assert np.isfinite(final_qpos()).all()
-  true_sizes = warp_backend.buffer_sizes
-  monkeypatch.setattr(warp_backend, "buffer_sizes", lambda m: (0, true_sizes(m)[1]))
+  true_sizes = module.buffer_sizes
+  monkeypatch.setattr(module, "buffer_sizes", lambda m: (0, true_sizes(m)[1]))
   assert np.isnan(final_qpos()).any()
 
 
