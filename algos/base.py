@@ -92,5 +92,13 @@ class Algorithm:
                              + self.config.entropy_coef * ent, batch.valid)
     return loss, core.masked_mean(ent, batch.valid)
 
+  def shared_layout(self) -> tuple[int, int]:
+    """(padded observation size, padded action size) of the tasks' one family layout."""
+    sizes = {(layout.padded_observation_size(t), layout.padded_action_size(t)) for t in self.tasks}
+    if len(sizes) != 1:
+      raise ValueError(f"{self.name} shares a network across tasks, which needs tasks of one family "
+                       f"(one padded layout); got {', '.join(t.name for t in self.tasks)}")
+    return sizes.pop()
+
   def padded(self, i: int, obs):
     return layout.pad_observation(self.tasks[i], obs)

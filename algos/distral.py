@@ -41,11 +41,7 @@ class Distral(Algorithm):
 
   def init(self, key):
     k0, *keys = jax.random.split(key, len(self.tasks) + 1)
-    sizes = {(layout.padded_observation_size(t), layout.padded_action_size(t)) for t in self.tasks}
-    if len(sizes) != 1:
-      raise ValueError(f"{self.name}'s distilled policy needs tasks of one family; got "
-                       + ", ".join(t.name for t in self.tasks))
-    obs_size, act_size = sizes.pop()
+    obs_size, act_size = self.shared_layout()
     distilled = self.distilled_net(act_size).init(k0, jnp.zeros(obs_size))
     # 2col: start the task column wide enough that the composed policy starts at init_log_std.
     offset = 0.5 * float(np.log(self.alpha_beta[1])) if self.two_column else 0.0

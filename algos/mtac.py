@@ -12,25 +12,19 @@ import jax
 import jax.numpy as jnp
 
 from algos import core
-from algos.base import Algorithm, register
-from envs import layout
+from algos.a2c import A2C
+from algos.base import register
 
 
 @register("mtac")
-class MTAC(Algorithm):
+class MTAC(A2C):
+  """A2C's agents (and policy) plus the shared critic."""
 
   def init(self, key):
-    k_shared, *keys = jax.random.split(key, len(self.tasks) + 1)
-    sizes = {layout.padded_observation_size(t) for t in self.tasks}
-    if len(sizes) != 1:
-      raise ValueError("mtac's shared critic needs tasks of one family (one padded layout); got "
-                       + ", ".join(t.name for t in self.tasks))
-    shared = self.critic_net().init(k_shared, jnp.zeros(sizes.pop()))
-    return {"tasks": tuple(self.init_actor_critic(k, t) for k, t in zip(keys, self.tasks)),
-            "shared_critic": shared}
-
-  def policy(self, params, i, obs):
-    return self.actor_net(self.tasks[i]).apply(params["tasks"][i]["actor"], obs)
+    k_tasks, k_shared = jax.random.split(key)
+    obs_size, _ = self.shared_layout()
+    return {**super().init(k_tasks),
+            "shared_critic": self.critic_net().init(k_shared, jnp.zeros(obs_size))}
 
   def loss(self, params, batches):
     total, metrics = 0.0, {}
