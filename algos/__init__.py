@@ -5,10 +5,13 @@ Each algorithm is one file that registers itself (algos/a2c.py, mtac.py, distral
 
 from __future__ import annotations
 
-from algos import a2c, mtac  # noqa: F401,I001  (registers; this order is ALGOS order)
-from algos import distral  # noqa: F401,I001
 from algos.base import ALGOS, Algorithm, Batch
 from algos.config import Config
+from envs.plugins import import_all
+
+# Every module of algos/ is imported, which registers the algorithms it defines (in this order
+# first, then any new file by name).
+import_all("algos", __path__, first=("a2c", "mtac", "distral"))
 
 
 def make(name: str, config: Config, tasks) -> Algorithm:

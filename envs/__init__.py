@@ -13,15 +13,16 @@ from __future__ import annotations
 import functools
 
 # Importing a family or backend module registers it.
-from envs import reacher  # noqa: F401  (this order is the order of TASKS)
-from envs import insert  # noqa: F401,I001
-from envs import grasp  # noqa: F401,I001
 from envs.backends import REGISTRY as _BACKENDS
-from envs.backends import load_all as _load_backends
+from envs.plugins import import_all as _import_all
+from envs import backends
 from envs.env import LinkArmEnv
 from envs.task import FAMILIES, TaskSpec, parse_task, task_names
 
-_load_backends()
+# Every module of envs/ and envs/backends/ is imported, which registers the families and backends
+# they define; these orders are the orders of TASKS and BACKENDS, others follow by name.
+_import_all("envs", __path__, first=("reacher", "insert", "grasp"))
+_import_all("envs.backends", backends.__path__, first=("mujoco", "mjx", "warp"))
 TASKS: tuple[str, ...] = task_names()
 BACKENDS: tuple[str, ...] = tuple(_BACKENDS)
 DEFAULT_BACKEND = "mjx"

@@ -1,6 +1,6 @@
 """Physics backends behind one small protocol.
 
-A backend is one file here (imported by `load_all`, nothing else to edit) that registers a factory `make(mj_model, frame_skip, batch_size) -> Physics`
+A backend is one file here (envs/__init__.py imports them all: nothing else to edit) that registers a factory `make(mj_model, frame_skip, batch_size) -> Physics`
 (`batch_size`: how many worlds the env will be vmapped over in total; a hint for backends
 that size buffers, such as Warp's contact and constraint buffers).
 `Physics.step` advances one control step (frame_skip physics steps) with the controls held; the
@@ -57,15 +57,3 @@ def get(name: str) -> BackendEntry:
                      f"which are not installed here; pip install them or choose another backend")
   return entry
 
-
-# The order backends are listed in: the reference first, then by name.
-ORDER = ("mujoco", "mjx", "warp")
-
-
-def load_all() -> None:
-  """Import every module of this package, which registers its backend."""
-  import importlib
-  import pkgutil
-  for info in sorted(pkgutil.iter_modules(__path__), key=lambda m: (m.name not in ORDER,
-                     ORDER.index(m.name) if m.name in ORDER else 0, m.name)):
-    importlib.import_module(f"{__name__}.{info.name}")
