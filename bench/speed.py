@@ -151,8 +151,8 @@ def main(args: argparse.Namespace) -> None:
       for family in parse_list(args.families, tuple(envs.FAMILIES), "family"):
         for b in batches:
           rows += measure_training(family, backend, b, args.updates, parse_list(args.algo, tuple(algos.ALGOS), "algorithm"))
-      path = results.write_json(out / f"train_{backend}.json", "speed",
-                                {"mode": "train", "rows": rows, **results.provenance()})
+          path = results.write_json(out / f"train_{backend}.json", "speed",
+                                    {"mode": "train", "rows": rows, **results.provenance()})
       print(f"wrote {path}")
     return
   for backend in backends:
@@ -161,6 +161,9 @@ def main(args: argparse.Namespace) -> None:
       for b in batches:
         row = measure_physics(task, backend, b, args.steps)
         rows.append(row)
+        # Rewritten (atomically) after every point: a run cut short keeps what it measured.
+        results.write_json(out / f"{backend}.json", "speed",
+                           {"mode": "physics", "rows": rows, "complete": False, **results.provenance()})
         flag = "" if row["valid"] else f"  NONFINITE in {row['nonfinite_worlds']} worlds: not a valid result"
         print(f"{backend:>16} {task:<10} B={b:<7} raw {row['raw_steps_per_s']:.3g}/s  env "
               f"{row['env_steps_per_s']:.3g}/s  env/raw cost {row['env_over_raw_cost']:.2f}  "
@@ -172,7 +175,7 @@ def main(args: argparse.Namespace) -> None:
         rows.append(row)
         print(f"{'mujoco.rollout':>16} {task:<10} B={b:<7} raw {row['raw_steps_per_s']:.3g}/s on {row['threads']} threads", flush=True)
     path = results.write_json(out / f"{backend}.json", "speed",
-                              {"mode": "physics", "rows": rows, **results.provenance()})
+                              {"mode": "physics", "rows": rows, "complete": True, **results.provenance()})
     print(f"wrote {path}")
   _summary(out)
 
