@@ -5,14 +5,15 @@ are cached under ~/.cache/warp, 40-50 s more on a cold cache for each of MJX's a
 kernel sets; Brax generalized about 10-25 s per task; mujoco-warp's programs are one custom call
 each and compile in seconds), so parity runs on reacher-2, insert-2 and grasp-2 only (one task per
 family, the 2-link arm whose insert opening is tightest), not all nine: about 2 minutes on 2 CPU
-cores. All nine were checked by hand for warp with bench.parity.compare (max error <= 3.5e-6).
+cores. All nine were checked by hand with `python -m bench parity`: warp and mujoco-warp max error
+<= 3.5e-6 on each; brax-generalized <= 2.4e-6 (reacher), 0.12 (insert), 0.08 (grasp).
 
 Tolerances (max |qpos - qpos_ref| over parity's four 150-step rollouts, rad or m):
 - warp and mujoco-warp: the numbers of MJX impl=jax against MuJoCo C (tests/envs/test_parity.py),
   for the same reasons: float32 against float64, and with contacts the same soft-contact model and
-  Newton solver with a fixed iteration budget and float32 collision routines. Measured <= 3.4e-6
-  (warp, all nine tasks; mujoco-warp, the three tested), so 1e-4 / 1e-3 leave a 30x / 300x margin
-  and a modelling difference (>1e-2) fails.
+  Newton solver with a fixed iteration budget and float32 collision routines. Measured <= 3.5e-6
+  on all nine tasks, so 1e-4 / 1e-3 leave a 30x / 300x margin and a modelling difference (>1e-2)
+  fails.
 - brax-generalized: without contacts 1e-4 as above (measured 2.4e-6: it runs with an exact mass
   inverse and implicit damping, MuJoCo's Euler). With contacts and joint limits its own solver
   (pyramid with sliding friction only, approximate diagonal, projected gradient) differs from
