@@ -22,7 +22,8 @@ and the pipeline at `envs.make`, instead of running a different task. What each 
   generalized is stable on these light links); these two pipelines integrate the links in
   maximal coordinates and read neither `DoF.damping` nor `DoF.armature`, so they would simulate
   a much lighter, undamped arm (measured on reacher-2 before this check existed: positional off
-  by 2.6 rad after 10 control steps, spring NaN). They are kept for models without either.
+  by 2.6 rad after 10 control steps, and bit-identical with damping and armature zeroed or scaled
+  by 10; spring NaN either way). They are kept for models without either.
 
 Checked for every pipeline (each raises): what `brax.io.mjcf.validate_model` rejects (non-Euler
 integrator, elliptic cones, ball joints, non-joint transmissions, ...), tendons, equality
