@@ -84,6 +84,9 @@ def markdown(rows: list[dict]) -> str:
            "|---|---|---|---|---|---|---|---|"]
   fmt = lambda x: "NaN" if x is None else f"{x:.1e}"
   for r in rows:
+    if "unsupported" in r:
+      lines.append(f"| {r['backend']} | {r['task']} | unsupported: {r['unsupported'].split(';')[0]} |||||||")
+      continue
     e = r["error_at"]
     lines.append(f"| {r['backend']} | {r['task']} | {fmt(e.get('10'))} | {fmt(e.get('50'))} | "
                  f"{fmt(e.get('100'))} | {fmt(r['max_error'])} | {r['first_step_over_threshold'] or '-'} | "
@@ -109,7 +112,13 @@ def main(args: argparse.Namespace) -> None:
   for task in tasks:
     reference = trajectory(task, REFERENCE, args.steps)
     for backend in backends:
-      row = compare(task, backend, args.steps, reference=reference)
+      try:
+        row = compare(task, backend, args.steps, reference=reference)
+      except ValueError as e:   # a pipeline that cannot express the task says so; record it
+        row = {"task": task, "backend": backend, "unsupported": str(e)}
+        print(f"{backend:>18} {task:<10} unsupported: {str(e)[:100]}", flush=True)
+        rows.append(row)
+        continue
       print(f"{backend:>18} {task:<10} max err {row['max_error']}  NaN steps {row['nonfinite_steps']}", flush=True)
       rows.append(row)
   results.write_json(f"{args.out}/parity.json", "parity", {"rows": rows, **results.provenance()})
