@@ -50,6 +50,7 @@ def make(mj_model, frame_skip: int, batch_size: int = 1) -> Physics:
   del batch_size   # the Warp Data is made for the traced batch itself
   import mujoco_warp as mjw
   import warp as wp
+  wp.config.quiet = True   # no line per kernel module loaded
 
   gpu = jax.default_backend() == "gpu"
   device = wp.get_device("cuda:0" if gpu else "cpu")

@@ -135,7 +135,10 @@ def fold_worlds(worlds_step):
 @register_backend("warp", requires=("mujoco.mjx", "warp"), description="MJX, impl=warp (JAX FFI)")
 def make(mj_model, frame_skip: int, batch_size: int = 1) -> Physics:
   del batch_size   # the buffers are sized from the traced batch itself (see above)
+  import warp
   from mujoco import mjx
+
+  warp.config.quiet = True   # no line per kernel module loaded
 
   model = mjx.put_model(mj_model, impl="warp")
   contacts_per_world, njmax = buffer_sizes(mj_model)
