@@ -47,6 +47,9 @@ class Trainer:
   algo_names: tuple[str, ...]
   task_names: tuple[str, ...]
   backend: str = envs.DEFAULT_BACKEND
+  # Seeds are split over this many local devices (a Mesh axis "seeds", shard_map): each device
+  # runs the same program on its share of the seeds, so the curves do not depend on it.
+  devices: int = 1
 
   def __post_init__(self):
     if not self.algo_names or not self.task_names:
@@ -57,7 +60,12 @@ class Trainer:
     specs = [e.task for e in self.envs]
     set_("algos", tuple(algos.make(a, self.config, specs) for a in self.algo_names))
     set_("optimizer", optax.adam(self.config.learning_rate))
-    set_("run_chunk", jax.jit(self._run_chunk, donate_argnums=0))
+    set_("mesh", _seed_mesh(self.devices, self.config.seeds))
+    chunk = self._run_chunk
+    if self.mesh is not None:
+      spec = jax.sharding.PartitionSpec("seeds")
+      chunk = jax.shard_map(chunk, mesh=self.mesh, in_specs=spec, out_specs=spec, check_vma=False)
+    set_("run_chunk", jax.jit(chunk, donate_argnums=0))
 
   def init(self, key: jax.Array) -> TrainState:
     """Independent seeds from one key: one TrainState per seed, stacked on axis 0."""
@@ -67,7 +75,10 @@ class Trainer:
       zeros = jnp.zeros(len(self.algos), jnp.int32)
       opt_state = tuple(self.optimizer.init(p) for p in params)
       return TrainState(params, opt_state, k_run, jnp.zeros((), jnp.int32), zeros)
-    return jax.jit(jax.vmap(one))(jax.random.split(key, self.config.seeds))
+    state = jax.jit(jax.vmap(one))(jax.random.split(key, self.config.seeds))
+    if self.mesh is not None:
+      state = jax.device_put(state, jax.sharding.NamedSharding(self.mesh, jax.sharding.PartitionSpec("seeds")))
+    return state
 
   # --- one update --------------------------------------------------------------------------------
   def _episodes(self, params, i: int, key) -> tuple[tuple[Batch, ...], tuple[dict, ...]]:
@@ -146,3 +157,16 @@ class Trainer:
     """`config.chunk` updates for every seed; logs stacked as [seeds, updates, ...]."""
     n = self.config.chunk if updates is None else updates
     return jax.vmap(lambda s: jax.lax.scan(self._update, s, None, length=n))(state)
+
+
+def _seed_mesh(devices: int, seeds: int):
+  if devices == 1:
+    return None
+  available = jax.local_devices()
+  if devices < 1 or devices > len(available):
+    raise ValueError(f"--devices {devices}: this host has {len(available)} "
+                     f"{available[0].platform} device(s); choose 1 to {len(available)}")
+  if seeds % devices:
+    raise ValueError(f"{seeds} seeds do not split evenly over {devices} devices; use a multiple of {devices}")
+  import numpy as np
+  return jax.sharding.Mesh(np.array(available[:devices]), ("seeds",))

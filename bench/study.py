@@ -36,6 +36,7 @@ def add_parser(sub):
   p.add_argument("--alpha", type=float, default=None)
   p.add_argument("--config", default=None)
   p.add_argument("--seed", type=int, default=0)
+  p.add_argument("--devices", type=int, default=1, help="split the seeds over N local devices")
   p.add_argument("--no-speed", action="store_true")
   p.add_argument("--resume", action="store_true")
   p.add_argument("--results", default=str(results.ROOT))
@@ -71,7 +72,7 @@ def main(args: argparse.Namespace) -> None:
         algo=args.algo, family=family, tasks=None, backend=args.backend, config=args.config,
         seeds=args.seeds or (QUICK["seeds"] if args.quick else None),
         episodes=args.episodes or (QUICK["episodes"] if args.quick else BUDGETS[family]),
-        num_envs=args.num_envs, alpha=args.alpha, seed=args.seed)
+        num_envs=args.num_envs, alpha=args.alpha, seed=args.seed, devices=args.devices)
     job = train_cmd.job_from_args(train_args, reduced=args.quick)
     for path in train_cmd.train(job, root / "runs", None, args.resume):
       print(f"wrote {path}")

@@ -40,6 +40,7 @@ class Job:
   backend: str
   seed: int = 0
   reduced: bool = False    # a --quick run: says so in its results
+  devices: int = 1         # local devices the seeds are split over (same curves for any count)
 
   @property
   def run_id(self) -> str:
@@ -59,7 +60,7 @@ def train(job: Job, out_dir: Path = results.ROOT / "runs", checkpoint_dir: Path 
   # is cut from the logs.
   n_chunks = -(-cfg.updates // cfg.chunk)
   chunk = -(-cfg.updates // n_chunks)
-  trainer = Trainer(dataclasses.replace(cfg, chunk=chunk), job.algos, job.tasks, job.backend)
+  trainer = Trainer(dataclasses.replace(cfg, chunk=chunk), job.algos, job.tasks, job.backend, job.devices)
   state = trainer.init(jax.random.key(job.seed))
   logs: list = []
   ckpt = (checkpoint_dir or results.ROOT / "checkpoints") / f"{job.run_id}.npz"
@@ -163,17 +164,17 @@ def _write(job, trainer, logs, failure, params, wall, compile_s, out_dir) -> lis
                        "tasks": [t for t, x in nonfinite_by_task.items() if x[s, fail[s] - 1] > 0]}
                       for s in np.flatnonzero(fail)],
         "timing": {"wall_s": round(wall, 2), "first_chunk_with_compile_s": round(compile_s, 2),
-                   "trained_together": list(job.algos)},
+                   "trained_together": list(job.algos), "devices": job.devices},
         **results.provenance(),
     }
     path = results.write_json(out_dir / f"{payload['run_id']}.json", "run", payload)
     # Seed 0's final parameters, for `bench render --run` (a few hundred kB at most).
     checkpoint.save_tree(path.with_suffix(".params.npz"), jax.tree.map(lambda x: x[0], params[a]))
     paths.append(path)
-  rate = total_steps / max(wall - compile_s, 1e-9)
+  after = wall - compile_s
+  rate = f"{total_steps * (1 - 1 / max(len(logs), 1)) / after:.3g} env-steps/s after it" if len(logs) > 1 and after > 0 else "one chunk only, no rate after compile"
   print(f"{total_steps:.3g} env steps (inside episodes, all algorithms, tasks and seeds) in "
-        f"{wall:.1f} s, {compile_s:.1f} s of it the first chunk with compile: "
-        f"{rate:.3g} env-steps/s after compile")
+        f"{wall:.1f} s, {compile_s:.1f} s of it the first chunk with compile; {rate}")
   return paths
 
 
@@ -190,6 +191,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
   p.add_argument("--alpha", type=float, default=None, help="MT-AC's transfer weight")
   p.add_argument("--config", help="JSON file of Config fields (see algos/config.py)")
   p.add_argument("--seed", type=int, default=0)
+  p.add_argument("--devices", type=positive_int, default=1, help="split the seeds over N local devices")
   p.add_argument("--out", default=str(results.ROOT / "runs"))
   p.add_argument("--resume", action="store_true", help="continue from the run's last checkpoint")
   p.add_argument("--checkpoint-dir", default=None, help="default: results/checkpoints with --resume")
@@ -225,7 +227,8 @@ def job_from_args(args, reduced: bool = False, **defaults) -> Job:
       envs.parse_task(t)   # an unknown task or link count says what is valid
   if args.backend not in envs.BACKENDS:
     raise UsageError(f"unknown backend {args.backend!r}; valid backends: {', '.join(envs.BACKENDS)}")
-  return Job(config_from_args(args, **defaults), tuple(names), tasks, args.backend, args.seed, reduced)
+  return Job(config_from_args(args, **defaults), tuple(names), tasks, args.backend, args.seed, reduced,
+             getattr(args, "devices", 1))
 
 
 def main(args) -> None:

@@ -7,6 +7,8 @@ even works under jit/vmap (a batch is stepped world by world on one MjData); it 
 
 from __future__ import annotations
 
+import threading
+
 import flax.struct
 import jax
 import jax.numpy as jnp
@@ -25,7 +27,9 @@ class HostState:
 
 @register_backend("mujoco", requires=("mujoco",), description="MuJoCo C on the host (reference)")
 def make(mj_model, frame_skip: int, batch_size: int = 1) -> Physics:
-  data = mujoco.MjData(mj_model)
+  # One MjData per host thread: XLA may run callbacks of several devices (a sharded run)
+  # at once, and an MjData must not be shared between them.
+  local = threading.local()
   nq, nv = mj_model.nq, mj_model.nv
 
   def host_step(qpos, qvel, warm, ctrl):
@@ -33,6 +37,9 @@ def make(mj_model, frame_skip: int, batch_size: int = 1) -> Physics:
     qpos, qvel = np.asarray(qpos).reshape(-1, nq), np.asarray(qvel).reshape(-1, nv)
     warm, ctrl = np.asarray(warm).reshape(-1, nv), np.asarray(ctrl).reshape(-1, mj_model.nu)
     out = np.empty((len(qpos), nq + 2 * nv), np.float32)
+    if not hasattr(local, "data"):
+      local.data = mujoco.MjData(mj_model)
+    data = local.data
     for i in range(len(qpos)):
       mujoco.mj_resetData(mj_model, data)
       data.qpos[:], data.qvel[:], data.qacc_warmstart[:], data.ctrl[:] = qpos[i], qvel[i], warm[i], ctrl[i]

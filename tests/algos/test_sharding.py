@@ -1,0 +1,37 @@
+"""Seeds split over 4 (simulated) CPU devices give the same curves as on one device.
+
+(MJX backend: the MuJoCo C backend's host callback crashed (SIGSEGV) under XLA's forced
+multi-device CPU platform, even with --devices 1; not yet understood, see the issue notes.)"""
+
+import json
+import os
+import subprocess
+import sys
+
+
+def run(tmp_path, devices):
+  out = tmp_path / f"d{devices}"
+  env = {**os.environ, "JAX_PLATFORMS": "cpu", "XLA_FLAGS": "--xla_force_host_platform_device_count=4"}
+  proc = subprocess.run(
+      [sys.executable, "-m", "bench", "train", "--algo", "mtac", "--tasks", "reacher-2",
+       "--backend", "mjx", "--seeds", "4", "--episodes", "4", "--devices", str(devices),
+       "--no-progress", "--out", str(out)], capture_output=True, text=True, env=env)
+  assert proc.returncode == 0, proc.stdout + proc.stderr
+  [path] = out.glob("*.json")
+  return json.loads(path.read_text())
+
+
+def test_four_devices_give_the_same_curves_as_one(tmp_path):
+  one, four = run(tmp_path, 1), run(tmp_path, 4)
+  assert four["timing"]["devices"] == 4
+  assert one["curves"] == four["curves"]
+
+
+def test_seeds_must_split_evenly(tmp_path):
+  env = {**os.environ, "JAX_PLATFORMS": "cpu", "XLA_FLAGS": "--xla_force_host_platform_device_count=4"}
+  proc = subprocess.run([sys.executable, "-m", "bench", "train", "--seeds", "3", "--devices", "2",
+                         "--out", str(tmp_path)], capture_output=True, text=True, env=env)
+  assert proc.returncode == 2 and "do not split evenly over 2 devices" in proc.stderr
+  proc = subprocess.run([sys.executable, "-m", "bench", "train", "--seeds", "8", "--devices", "8",
+                         "--out", str(tmp_path)], capture_output=True, text=True, env=env)
+  assert proc.returncode == 2 and "this host has 4 cpu device(s)" in proc.stderr
