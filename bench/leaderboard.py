@@ -168,12 +168,16 @@ def render(root: Path) -> str:
 
 
 def add_parser(sub):
-  p = sub.add_parser("leaderboard", help="regenerate results/LEADERBOARD.md from results files")
+  p = sub.add_parser("leaderboard", help="regenerate results/LEADERBOARD.md and REPRODUCTION.md")
   p.add_argument("--results", default=str(results.ROOT))
   p.set_defaults(run=main)
 
 
 def main(args: argparse.Namespace) -> None:
+  from bench import reproduction
   root = Path(args.results)
-  results.write_text(root / "LEADERBOARD.md", render(root))
-  print(f"wrote {root / 'LEADERBOARD.md'}")
+  board = render(root)
+  report = reproduction.render(load_runs(root))
+  results.write_text(root / "LEADERBOARD.md", board)
+  results.write_text(root / "REPRODUCTION.md", report)
+  print(f"wrote {root / 'LEADERBOARD.md'} and {root / 'REPRODUCTION.md'}")

@@ -45,8 +45,11 @@ def test_write_is_atomic_and_leaves_no_temporary_files(tmp_path):
 def test_leaderboard_is_deterministic_and_keeps_quick_runs_apart(root, capsys):
   assert main(["leaderboard", "--results", str(root)]) == 0
   first = (root / "LEADERBOARD.md").read_bytes()
+  report = (root / "REPRODUCTION.md").read_bytes()
   assert main(["leaderboard", "--results", str(root)]) == 0
   assert (root / "LEADERBOARD.md").read_bytes() == first
+  assert (root / "REPRODUCTION.md").read_bytes() == report
+  assert b"Insert-4: A2C about 60% success, MT-AC about 95% | not measured" in report
   text = first.decode()
   full, quick = text.split("## Reduced runs")
   assert "| reacher-2 | mtac |" in full and full.index("| reacher-2 | mtac |") < full.index("| reacher-2 | a2c |")

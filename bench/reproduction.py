@@ -1,0 +1,122 @@
+"""results/REPRODUCTION.md: each claim of the paper against what the results files measured.
+
+Written by `python -m bench leaderboard` next to LEADERBOARD.md, from full (not --quick) runs,
+per backend. A verdict compares means (the 95% bootstrap CIs over seeds are shown beside them);
+with no runs for a claim it says "not measured". Nothing here is typed by hand.
+"""
+
+from __future__ import annotations
+
+from collections import defaultdict
+
+import numpy as np
+
+from bench import leaderboard
+
+OPTIMUM = 0.9   # "reaches the optimum": final success of at least 90%
+
+
+def _index(runs):
+  """{(backend, task, algo): (row, run)} over full runs."""
+  out = {}
+  for run in runs:
+    if run["reduced"]:
+      continue
+    for task in run["tasks"]:
+      out[(run["backend"], task, run["algo"])] = (leaderboard.task_row(run, task), run)
+  return out
+
+
+def _curve(run, task):
+  c = run["curves"][task]
+  flagged = {f["seed"] for f in run.get("nonfinite", [])}
+  success = np.asarray([s for i, s in enumerate(c["success"]) if i not in flagged], float)
+  return np.asarray(c["episodes"]), leaderboard.smooth(success.mean(axis=0))
+
+
+def _fmt(row):
+  return f"{row['success']:.2f} [{row['success_ci'][0]:.2f}, {row['success_ci'][1]:.2f}]"
+
+
+def _verdict(ok):
+  return "holds" if ok else "does not hold"
+
+
+def claims(idx, backend):
+  get = lambda task, algo: idx.get((backend, task, algo))
+  out = []
+  # 1. Reacher-2 speed of learning.
+  m, d2, a, d1 = (get("reacher-2", x) for x in ("mtac", "distral-2col", "a2c", "distral-1col"))
+  claim = ("Reacher-2: MT-AC reaches in about 500 episodes the success rate Distral_2col reaches in "
+           "about 2000; A2C and Distral_1col do not reach the optimum in 3000")
+  if all((m, d2, a, d1)):
+    ep, d2s = _curve(d2[1], "reacher-2")
+    level = float(d2s[np.searchsorted(ep, min(2000, ep[-1]))]) if len(ep) else np.nan
+    em, ms = _curve(m[1], "reacher-2")
+    hit = em[np.flatnonzero(ms >= level)]
+    reached = int(hit[0]) if len(hit) else None
+    ok = reached is not None and reached <= 1000 and a[0]["success"] < OPTIMUM and d1[0]["success"] < OPTIMUM
+    when = f"first reaches it at {reached} episodes" if reached is not None else "never reaches it"
+    out.append((claim, f"Distral_2col's success at 2000 episodes: {level:.2f}; MT-AC {when}; final success A2C {_fmt(a[0])}, "
+                f"Distral_1col {_fmt(d1[0])} (optimum taken as >= {OPTIMUM:.0%})", _verdict(ok)))
+  else:
+    out.append((claim, "not measured", "-"))
+  # 2. Link count on Reacher.
+  claim = "Reacher: A2C's success rate falls from 2 to 4 links; MT-AC's lead over A2C grows with the link count"
+  rows = {n: (get(f"reacher-{n}", "a2c"), get(f"reacher-{n}", "mtac")) for n in (2, 3, 4)}
+  if all(a and m for a, m in rows.values()):
+    a2c = [rows[n][0][0]["success"] for n in (2, 3, 4)]
+    lead = [rows[n][1][0]["success"] - rows[n][0][0]["success"] for n in (2, 3, 4)]
+    ok = a2c[0] > a2c[2] and lead[0] < lead[2]
+    out.append((claim, "A2C final success (2/3/4 links): " + " / ".join(_fmt(rows[n][0][0]) for n in (2, 3, 4))
+                + "; MT-AC minus A2C: " + " / ".join(f"{x:+.2f}" for x in lead), _verdict(ok)))
+  else:
+    out.append((claim, "not measured", "-"))
+  # 3. Distral on Reacher.
+  claim = "Reacher: Distral_1col and Distral_2col do worse than A2C"
+  trip = {n: [get(f"reacher-{n}", x) for x in ("a2c", "distral-1col", "distral-2col")] for n in (2, 3, 4)}
+  if all(all(v) for v in trip.values()):
+    ok = all(v[0][0]["success"] > v[1][0]["success"] and v[0][0]["success"] > v[2][0]["success"] for v in trip.values())
+    out.append((claim, "; ".join(f"reacher-{n}: A2C {_fmt(v[0][0])}, 1col {_fmt(v[1][0])}, 2col {_fmt(v[2][0])}"
+                                 for n, v in trip.items()), _verdict(ok)))
+  else:
+    out.append((claim, "not measured", "-"))
+  # 4. Insert-4.
+  claim = "Insert-4: A2C about 60% success, MT-AC about 95%"
+  a, m = get("insert-4", "a2c"), get("insert-4", "mtac")
+  if a and m:
+    ok = abs(a[0]["success"] - 0.6) <= 0.15 and abs(m[0]["success"] - 0.95) <= 0.1
+    out.append((claim, f"A2C {_fmt(a[0])}, MT-AC {_fmt(m[0])} (holds if within 15 and 10 points)", _verdict(ok)))
+  else:
+    out.append((claim, "not measured", "-"))
+  # 5. Grasp.
+  claim = "Grasp: MT-AC about equal to A2C (no negative transfer), better on 4 links; both Distral variants hurt"
+  g = {n: [get(f"grasp-{n}", x) for x in ("a2c", "mtac", "distral-1col", "distral-2col")] for n in (2, 3, 4)}
+  if all(all(v) for v in g.values()):
+    overlap = lambda r1, r2: r1["success_ci"][0] <= r2["success_ci"][1] and r2["success_ci"][0] <= r1["success_ci"][1]
+    ok = (all(overlap(g[n][0][0], g[n][1][0]) for n in (2, 3)) and g[4][1][0]["success"] > g[4][0][0]["success"]
+          and all(g[n][k][0]["success"] < g[n][0][0]["success"] for n in (2, 3, 4) for k in (2, 3)))
+    out.append((claim, "; ".join(f"grasp-{n}: A2C {_fmt(v[0][0])}, MT-AC {_fmt(v[1][0])}, 1col {_fmt(v[2][0])}, "
+                                 f"2col {_fmt(v[3][0])}" for n, v in g.items()), _verdict(ok)))
+  else:
+    out.append((claim, "not measured", "-"))
+  return out
+
+
+def render(runs) -> str:
+  idx = _index(runs)
+  lines = ["# Reproduction report", "",
+           "Generated by `python -m bench leaderboard` from the full runs under `results/runs/`; do not edit.",
+           "Success rates are final success (mean of the last 10% of each seed's curve) with 95% bootstrap "
+           "CIs over seeds; verdicts compare means. Where the protocol differs from the paper's (episodes "
+           "per update, seeds, the CPU), the row's runs say so in LEADERBOARD.md.", ""]
+  backends = sorted({k[0] for k in idx})
+  if not backends:
+    lines += ["No full runs yet: every claim is unmeasured.", ""]
+  for backend in backends:
+    details = sorted({f"{r['seeds']} seeds, {r['per_update']} episodes/update, {r['device']}"
+                      for (b, _, _), (r, _) in idx.items() if b == backend})
+    lines += [f"## Backend `{backend}` ({'; '.join(details)})", "", "| claim | measured | verdict |", "|---|---|---|"]
+    lines += [f"| {c} | {m} | {v} |" for c, m, v in claims(idx, backend)]
+    lines.append("")
+  return "\n".join(lines).rstrip() + "\n"
