@@ -17,17 +17,11 @@ import jax.numpy as jnp
 from algos import core, nets
 from algos.config import Config
 from envs import layout
+from envs.plugins import registrar
 from envs.task import TaskSpec
 
 ALGOS: dict[str, type["Algorithm"]] = {}
-
-
-def register(name: str):
-  def wrap(cls):
-    cls.name = name
-    ALGOS[name] = cls
-    return cls
-  return wrap
+register = registrar(ALGOS, "name")
 
 
 @flax.struct.dataclass

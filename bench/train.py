@@ -28,10 +28,6 @@ from bench.cli import UsageError, parse_list, positive_int
 CURVE_POINTS = 200   # curves are stored as the mean over this many equal bins of episodes
 
 
-class NonFiniteError(RuntimeError):
-  pass
-
-
 @dataclasses.dataclass(frozen=True)
 class Job:
   config: Config

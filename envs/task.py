@@ -21,17 +21,11 @@ import jax
 import jax.numpy as jnp
 
 from envs.arm import FRAME_SKIP, MAX_LINKS, MIN_LINKS, TIMESTEP, ArmSpec
+from envs.plugins import registrar
 
 JOINT_SLOT = 3  # cos, sin, velocity
 FAMILIES: dict[str, type["TaskSpec"]] = {}
-
-
-def register_family(name: str):
-  def register(cls):
-    cls.family = name
-    FAMILIES[name] = cls
-    return cls
-  return register
+register_family = registrar(FAMILIES, "family")
 
 
 @dataclasses.dataclass(frozen=True)
