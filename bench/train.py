@@ -59,7 +59,7 @@ def train(job: Job, out_dir: Path = results.ROOT / "runs", checkpoint_dir: Path 
   trainer = Trainer(dataclasses.replace(cfg, chunk=chunk), job.algos, job.tasks, job.backend, job.devices)
   state = trainer.init(jax.random.key(job.seed))
   logs: list = []
-  ckpt = (checkpoint_dir or results.ROOT / "checkpoints") / f"{job.run_id}.npz"
+  ckpt = (checkpoint_dir or Path(out_dir).parent / "checkpoints") / f"{job.run_id}.npz"
   started = time.perf_counter()
   compile_s = None
   if resume and ckpt.exists():
@@ -79,7 +79,7 @@ def train(job: Job, out_dir: Path = results.ROOT / "runs", checkpoint_dir: Path 
     failure = np.asarray(state.failure)                     # [seeds, algos]
     bar.update(chunk)
     bar.set_postfix(_postfix(job, chunk_logs))
-    if checkpoint_dir is not None or resume:
+    if len(logs) < n_chunks:   # every run can be resumed after a kill (--resume)
       checkpoint.save(ckpt, state, logs, {"chunks_done": len(logs), "run_id": job.run_id})
     if failure.any() and stop_on_nonfinite:
       bar.close()
@@ -190,7 +190,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
   p.add_argument("--devices", type=positive_int, default=1, help="split the seeds over N local devices")
   p.add_argument("--out", default=str(results.ROOT / "runs"))
   p.add_argument("--resume", action="store_true", help="continue from the run's last checkpoint")
-  p.add_argument("--checkpoint-dir", default=None, help="default: results/checkpoints with --resume")
+  p.add_argument("--checkpoint-dir", default=None,
+                 help="where a checkpoint is kept after every chunk (default: <out>/../checkpoints)")
   p.add_argument("--no-progress", action="store_true")
 
 

@@ -27,9 +27,10 @@ class HostState:
 
 @register_backend("mujoco", requires=("mujoco",), description="MuJoCo C on the host (reference)")
 def make(mj_model, frame_skip: int, batch_size: int = 1) -> Physics:
-  # One MjData per host thread: XLA may run callbacks of several devices (a sharded run)
-  # at once, and an MjData must not be shared between them.
-  local = threading.local()
+  # XLA may run the callbacks of several devices (a sharded run) at once: one MjData, used by
+  # one callback at a time. (A thread-local MjData per callback thread crashed XLA's CPU client.)
+  data = mujoco.MjData(mj_model)
+  lock = threading.Lock()
   nq, nv = mj_model.nq, mj_model.nv
 
   def host_step(qpos, qvel, warm, ctrl):
@@ -37,14 +38,12 @@ def make(mj_model, frame_skip: int, batch_size: int = 1) -> Physics:
     qpos, qvel = np.asarray(qpos).reshape(-1, nq), np.asarray(qvel).reshape(-1, nv)
     warm, ctrl = np.asarray(warm).reshape(-1, nv), np.asarray(ctrl).reshape(-1, mj_model.nu)
     out = np.empty((len(qpos), nq + 2 * nv), np.float32)
-    if not hasattr(local, "data"):
-      local.data = mujoco.MjData(mj_model)
-    data = local.data
-    for i in range(len(qpos)):
-      mujoco.mj_resetData(mj_model, data)
-      data.qpos[:], data.qvel[:], data.qacc_warmstart[:], data.ctrl[:] = qpos[i], qvel[i], warm[i], ctrl[i]
-      mujoco.mj_step(mj_model, data, nstep=frame_skip)
-      out[i] = np.concatenate([data.qpos, data.qvel, data.qacc_warmstart])
+    with lock:
+      for i in range(len(qpos)):
+        mujoco.mj_resetData(mj_model, data)
+        data.qpos[:], data.qvel[:], data.qacc_warmstart[:], data.ctrl[:] = qpos[i], qvel[i], warm[i], ctrl[i]
+        mujoco.mj_step(mj_model, data, nstep=frame_skip)
+        out[i] = np.concatenate([data.qpos, data.qvel, data.qacc_warmstart])
     return out.reshape(batch + (nq + 2 * nv,))
 
   def init(qpos, qvel):
