@@ -1,7 +1,4 @@
-"""Seeds split over 4 (simulated) CPU devices give the same curves as on one device.
-
-(MJX backend: the MuJoCo C backend's host callback crashed (SIGSEGV) under XLA's forced
-multi-device CPU platform, even with --devices 1; not yet understood, see the issue notes.)"""
+"""Seeds split over 4 (simulated) CPU devices give the same curves as on one device."""
 
 import json
 import os
