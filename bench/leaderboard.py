@@ -134,7 +134,8 @@ def speed_tables(docs: list[dict]) -> list[str]:
       env = f"{r['env_steps_per_s']:.3g}" if "env_steps_per_s" in r else "-"
       ratio = f"{r['env_over_raw_cost']:.2f}" if "env_over_raw_cost" in r else "-"
       comp = f"{r['compile_s']['raw']:.1f}+{r['compile_s']['env']:.1f}" if "compile_s" in r else "-"
-      out.append(f"| {d['device']} | {r['backend']} | {r['task']} | {r['batch']} | {r['raw_steps_per_s']:.3g} | "
+      backend = r["backend"] + (" (--quick point)" if d.get("reduced") else "")
+      out.append(f"| {d['device']} | {backend} | {r['task']} | {r['batch']} | {r['raw_steps_per_s']:.3g} | "
                  f"{env} | {ratio} | {comp} | {'yes' if r['valid'] else 'NO (NaN/Inf)'} |")
     out.append("")
   if train:

@@ -65,7 +65,8 @@ def main(args: argparse.Namespace) -> None:
     for r in rows:
       print(f"speed {r['backend']} {r['task']} B={r['batch']}: env {r['env_steps_per_s']:.3g} steps/s"
             f"{'' if r['valid'] else ' NONFINITE'}")
-    results.write_json(root / "speed" / results.card_slug() / f"{args.backend}.json", "speed",
+    name = f"{args.backend}_quick.json" if args.quick else f"{args.backend}.json"
+    results.write_json(root / "speed" / results.card_slug() / name, "speed",
                        {"mode": "physics", "rows": rows, "reduced": args.quick, **results.provenance()})
   for family in families:
     train_args = argparse.Namespace(
