@@ -168,13 +168,17 @@ def main(args: argparse.Namespace) -> None:
         print(f"{backend:>16} {task:<10} B={b:<7} raw {row['raw_steps_per_s']:.3g}/s  env "
               f"{row['env_steps_per_s']:.3g}/s  env/raw cost {row['env_over_raw_cost']:.2f}  "
               f"compile {row['compile_s']['raw']:.1f}+{row['compile_s']['env']:.1f} s{flag}", flush=True)
-    if not args.no_rollout:
-      for task in tasks:
-        b = min(max(batches), 4096)
-        row = measure_rollout(task, b, args.steps)
-        rows.append(row)
-        print(f"{'mujoco.rollout':>16} {task:<10} B={b:<7} raw {row['raw_steps_per_s']:.3g}/s on {row['threads']} threads", flush=True)
     path = results.write_json(out / f"{backend}.json", "speed",
+                              {"mode": "physics", "rows": rows, "complete": True, **results.provenance()})
+    print(f"wrote {path}")
+  if not args.no_rollout:   # the MuJoCo C baseline: once per call, in its own file
+    rows = []
+    for task in tasks:
+      b = min(max(batches), 4096)
+      rows.append(measure_rollout(task, b, args.steps))
+      print(f"{'mujoco.rollout':>16} {task:<10} B={b:<7} raw {rows[-1]['raw_steps_per_s']:.3g}/s on "
+            f"{rows[-1]['threads']} threads", flush=True)
+    path = results.write_json(out / "mujoco.rollout.json", "speed",
                               {"mode": "physics", "rows": rows, "complete": True, **results.provenance()})
     print(f"wrote {path}")
   _summary(out)
