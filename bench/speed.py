@@ -7,7 +7,7 @@ Counting: one step is one control step of one world (FRAME_SKIP = 2 physics step
 - mujoco.rollout: MuJoCo C over all host cores on the same model, the CPU baseline.
 - --train: env-steps/s of a whole training update (rollout + losses + Adam) per algorithm,
   counting every simulated world-step (all of the batch runs to the episode's step limit).
-Compile time is measured apart from run time (the first call vs. a second, timed call). A point
+Compile time (XLA compile + a first, warm-up call) is measured apart from run time (a second call). A point
 whose state goes NaN/Inf is marked "nonfinite" and its speed is not a valid result.
 """
 
@@ -35,9 +35,11 @@ DEFAULT_BATCHES = "1,64,1024,16384,131072"
 
 
 def _timed(fn, *args):
-  """(compile seconds, run seconds, output) of a jitted fn: compile, then one timed run."""
+  """(compile seconds, run seconds, output) of a jitted fn: compile, one warm-up run (Warp kernel
+  loading and CUDA-graph capture happen on the first call, so they count as compile), one timed run."""
   t0 = time.perf_counter()
   compiled = jax.jit(fn).lower(*args).compile()
+  jax.block_until_ready(compiled(*args))
   t1 = time.perf_counter()
   out = jax.block_until_ready(compiled(*args))
   return t1 - t0, time.perf_counter() - t1, out
