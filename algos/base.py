@@ -77,9 +77,10 @@ class Algorithm:
     """Eq. 5/12 as a mean over the episode's steps (Adam makes sum and mean equivalent)."""
     return core.masked_mean((values[:-1] - target) ** 2, batch.valid)
 
-  def actor_loss(self, i: int, params, batch: Batch, advantage):
-    """Eq. 11: -A * log pi(a|s), plus the optional entropy bonus. Returns (loss, entropy)."""
-    mean, log_std = self.policy(params, i, batch.obs[:-1])
+  def actor_loss(self, i: int, params, batch: Batch, advantage, dist=None):
+    """Eq. 11: -A * log pi(a|s), plus the optional entropy bonus. Returns (loss, entropy).
+    `dist`: task i's (mean, log_std) at batch.obs[:-1], if the caller has it already."""
+    mean, log_std = self.policy(params, i, batch.obs[:-1]) if dist is None else dist
     logp = nets.log_prob(mean, log_std, batch.actions)
     ent = nets.entropy(log_std)
     loss = -core.masked_mean(jax.lax.stop_gradient(advantage) * logp

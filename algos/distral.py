@@ -70,9 +70,9 @@ class Distral(Algorithm):
     for i, batch in enumerate(batches):
       p = params["tasks"][i]
       values, adv, target = self.td(p["critic"], batch.obs, batch)
-      actor, ent = self.actor_loss(i, params, batch, adv)
-      mean, log_std = self.policy(params, i, batch.obs[:-1])
-      kl = core.masked_mean(nets.kl(mean, log_std, *self.distilled(params, i, batch.obs[:-1])), batch.valid)
+      dist = self.policy(params, i, batch.obs[:-1])
+      actor, ent = self.actor_loss(i, params, batch, adv, dist)
+      kl = core.masked_mean(nets.kl(*dist, *self.distilled(params, i, batch.obs[:-1])), batch.valid)
       critic = self.critic_loss(values, target, batch)
       total = total + actor + critic + c.kl_coef * kl - c.ent_coef * ent
       metrics[f"critic_loss_{i}"], metrics[f"kl_{i}"], metrics[f"entropy_{i}"] = critic, kl, ent

@@ -55,8 +55,7 @@ class Trainer:
     if not self.algo_names or not self.task_names:
       raise ValueError("a trainer needs at least one algorithm and one task")
     set_ = lambda k, v: object.__setattr__(self, k, v)
-    worlds = self.config.seeds * len(self.algo_names) * self.config.num_envs
-    set_("envs", tuple(envs.make(t, backend=self.backend, batch_size=worlds) for t in self.task_names))
+    set_("envs", tuple(envs.make(t, backend=self.backend) for t in self.task_names))
     specs = [e.task for e in self.envs]
     set_("algos", tuple(algos.make(a, self.config, specs) for a in self.algo_names))
     set_("optimizer", optax.adam(self.config.learning_rate))

@@ -63,6 +63,15 @@ def episodes_to(episodes: np.ndarray, mean_success: np.ndarray, level: float):
   return int(episodes[hit[0]]) if len(hit) else None
 
 
+PAPER_ALPHA = 0.5
+
+
+def algo_label(run: dict) -> str:
+  """The algorithm's name; MT-AC runs off the paper's alpha carry it (the alpha sweep)."""
+  alpha = run["config"].get("alpha", PAPER_ALPHA)
+  return run["algo"] if run["algo"] != "mtac" or alpha == PAPER_ALPHA else f"mtac (alpha {alpha:g})"
+
+
 def task_row(run: dict, task: str) -> dict:
   """One leaderboard row; seeds the NaN guard flagged are left out (and counted)."""
   c = run["curves"][task]
@@ -76,7 +85,8 @@ def task_row(run: dict, task: str) -> dict:
   fs, fr = final(success), final(ret)
   mean_curve = smooth(success.mean(axis=0))
   return {
-      "family": run.get("family") or "mixed", "task": task, "algo": run["algo"], "backend": run["backend"],
+      "family": run.get("family") or "mixed", "task": task, "algo": algo_label(run), "backend": run["backend"],
+      "alpha": run["config"].get("alpha", 0.5),
       "seeds": success.shape[0], "episodes": int(episodes[-1]),
       "success": float(fs.mean()), "success_ci": bootstrap_ci(fs), "success_iqm": iqm(fs),
       "return": float(fr.mean()), "return_ci": bootstrap_ci(fr),
@@ -120,6 +130,47 @@ def training_tables(rows: list[dict]) -> list[str]:
   return out
 
 
+def alpha_tables(rows: list[dict]) -> list[str]:
+  """MT-AC's final success per alpha (Eq. 9's transfer weight), where more than one was run with
+  the same backend, budget and episodes per update."""
+  groups = defaultdict(dict)
+  for r in rows:
+    if r["algo"].startswith("mtac"):
+      groups[(r["family"], r["backend"], r["episodes"], r["per_update"])].setdefault(r["task"], {})[r["alpha"]] = r
+  out = []
+  for (family, backend, episodes, per_update), by_task in sorted(groups.items()):
+    alphas = sorted({a for t in by_task.values() for a in t})
+    if len(alphas) < 2:
+      continue
+    out += [f"### {family} on {backend} ({episodes} episodes, {per_update} per update)", "",
+            "| task | " + " | ".join(f"alpha {a:g}" for a in alphas) + " |", "|---|" + "---|" * len(alphas)]
+    for task, by_alpha in sorted(by_task.items()):
+      cells = [_ci(by_alpha[a]["success"], by_alpha[a]["success_ci"]) if a in by_alpha else "-" for a in alphas]
+      out.append(f"| {task} | " + " | ".join(cells) + " |")
+    out.append("")
+  return out
+
+
+def ranking_tables(rows: list[dict]) -> list[str]:
+  """Does the ranking of the paper's algorithms (alpha 0.5) hold across backends? Per task, the
+  algorithms ordered by final success on each backend that ran all of them with one protocol."""
+  groups = defaultdict(lambda: defaultdict(dict))
+  for r in rows:
+    if r["alpha"] == PAPER_ALPHA or not r["algo"].startswith("mtac"):
+      groups[(r["task"], r["episodes"], r["per_update"])][r["backend"]].setdefault(r["algo"], r["success"])
+  out = []
+  for (task, episodes, per_update), by_backend in sorted(groups.items()):
+    complete = {b: a for b, a in by_backend.items() if len(a) >= 2}
+    if len(complete) < 2:
+      continue
+    if not out:
+      out += ["| task | episodes (per update) | backend | ranking by final success |", "|---|---|---|---|"]
+    for backend, by_algo in sorted(complete.items()):
+      ranking = " > ".join(f"{a} ({s:.2f})" for a, s in sorted(by_algo.items(), key=lambda x: -x[1]))
+      out.append(f"| {task} | {episodes} ({per_update}) | {backend} | {ranking} |")
+  return out + [""] if out else []
+
+
 def speed_tables(docs: list[dict]) -> list[str]:
   physics = [(d, r) for d in docs if d.get("mode") == "physics" for r in d["rows"]]
   train = [(d, r) for d in docs if d.get("mode") == "train" for r in d["rows"]]
@@ -161,6 +212,11 @@ def render(root: Path) -> str:
            "success curve smoothed over 5% of the run; AUC is the mean success over the run; "
            "episodes/update 1 is the paper's protocol (Algorithm 1).", "", "## Training (full budgets)", ""]
   lines += training_tables(full) if full else ["No full runs yet.", ""]
+  sweep, ranking = alpha_tables(full), ranking_tables(full)
+  if sweep:
+    lines += ["## MT-AC's transfer weight alpha (final success [95% CI])", ""] + sweep
+  if ranking:
+    lines += ["## Ranking across backends (same study, different physics)", ""] + ranking
   if quick:
     lines += ["## Reduced runs (`--quick`): tiny budgets, a smoke test, not the paper's study", ""]
     lines += training_tables(quick)

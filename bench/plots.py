@@ -1,9 +1,11 @@
 """`python -m bench plot`: results/plots/*.png from the results files.
 
-- curves_<family>_<backend>[_quick].png: the layout of the paper's Figs. 5-7: one column per link
-  count, reward (top) and success rate (bottom) against episodes, each seed smoothed over 5% of the
-  run, then the mean over seeds with a 95% band (normal approximation), one colour per algorithm.
-- backends_<algo>_<family>.png: one algorithm's success curves on every backend.
+- curves_<family>_<backend>[_E<n>][_quick].png: the layout of the paper's Figs. 5-7: one column
+  per link count, reward (top) and success rate (bottom) against episodes, each seed smoothed over
+  5% of the run, then the mean over seeds with a 95% band (normal approximation), one colour per
+  algorithm. _E<n>: runs of n episodes per update (none: the paper's 1).
+- alpha_<family>_<backend>[_E<n>].png: MT-AC's success curves for each alpha that was run.
+- backends_<algo>_<family>[_E<n>].png: one algorithm's success curves on every backend.
 - speed_<family>.png: env steps/s against batch size per backend (log-log), per card.
 """
 
@@ -42,13 +44,25 @@ def _save(fig, path: Path) -> Path:
   return path
 
 
+def _per_update(run: dict) -> int:
+  return run["config"].get("num_envs", 1)
+
+
+def _suffix(per_update: int) -> str:
+  return "" if per_update == 1 else f"_E{per_update}"
+
+
+def _paper_alpha(run: dict) -> bool:
+  return leaderboard.algo_label(run) == run["algo"]
+
+
 def family_curves(runs: list[dict], out: Path) -> list[Path]:
   groups = defaultdict(list)
   for r in runs:
-    if r.get("family"):
-      groups[(r["family"], r["backend"], r["reduced"])].append(r)
+    if r.get("family") and _paper_alpha(r):
+      groups[(r["family"], r["backend"], _per_update(r), r["reduced"])].append(r)
   paths = []
-  for (family, backend, reduced), group in sorted(groups.items()):
+  for (family, backend, per_update, reduced), group in sorted(groups.items()):
     tasks = sorted({t for r in group for t in r["tasks"]}, key=lambda t: int(t.rsplit("-", 1)[1]))
     fig, axes = plt.subplots(2, len(tasks), figsize=(4.2 * len(tasks), 6.5), squeeze=False)
     for r in sorted(group, key=lambda r: r["algo"]):
@@ -66,19 +80,47 @@ def family_curves(runs: list[dict], out: Path) -> list[Path]:
         axes[row, j].grid(alpha=0.3)
     seeds = group[0]["curves"][tasks[0]]["success"]
     axes[0, 0].legend(fontsize=8)
-    fig.suptitle(f"{family} on {backend}, {len(seeds)} seeds, mean and 95% band"
-                 + (" (REDUCED --quick run)" if reduced else ""))
-    paths.append(_save(fig, out / f"curves_{family}_{backend}{'_quick' if reduced else ''}.png"))
+    fig.suptitle(f"{family} on {backend}, {len(seeds)} seeds, {per_update} episode(s) per update, "
+                 "mean and 95% band" + (" (REDUCED --quick run)" if reduced else ""))
+    paths.append(_save(fig, out / f"curves_{family}_{backend}{_suffix(per_update)}{'_quick' if reduced else ''}.png"))
+  return paths
+
+
+def alpha_sweep(runs: list[dict], out: Path) -> list[Path]:
+  groups = defaultdict(list)
+  for r in runs:
+    if r["algo"] == "mtac" and r.get("family") and not r["reduced"]:
+      groups[(r["family"], r["backend"], _per_update(r))].append(r)
+  paths = []
+  for (family, backend, per_update), group in sorted(groups.items()):
+    alphas = sorted({r["config"].get("alpha", leaderboard.PAPER_ALPHA) for r in group})
+    if len(alphas) < 2:
+      continue
+    tasks = sorted({t for r in group for t in r["tasks"]}, key=lambda t: int(t.rsplit("-", 1)[1]))
+    fig, axes = plt.subplots(1, len(tasks), figsize=(4.2 * len(tasks), 3.4), squeeze=False)
+    colours = plt.get_cmap("viridis")(np.linspace(0, 0.9, len(alphas)))
+    for r in sorted(group, key=lambda r: r["config"].get("alpha", leaderboard.PAPER_ALPHA)):
+      alpha = r["config"].get("alpha", leaderboard.PAPER_ALPHA)
+      for j, task in enumerate(tasks):
+        c = r["curves"][task]
+        _band(axes[0, j], np.asarray(c["episodes"]), np.asarray(c["success"]), f"alpha {alpha:g}",
+              colours[alphas.index(alpha)])
+        axes[0, j].set_title(task)
+        axes[0, j].set_xlabel("episodes")
+    axes[0, 0].set_ylabel("success rate")
+    axes[0, 0].legend(fontsize=8)
+    fig.suptitle(f"MT-AC on {family} ({backend}): the transfer weight alpha (0 = A2C's advantage)")
+    paths.append(_save(fig, out / f"alpha_{family}_{backend}{_suffix(per_update)}.png"))
   return paths
 
 
 def backend_comparison(runs: list[dict], out: Path) -> list[Path]:
   groups = defaultdict(list)
   for r in runs:
-    if r.get("family") and not r["reduced"]:
-      groups[(r["algo"], r["family"])].append(r)
+    if r.get("family") and not r["reduced"] and _paper_alpha(r):
+      groups[(r["algo"], r["family"], _per_update(r))].append(r)
   paths = []
-  for (algo, family), group in sorted(groups.items()):
+  for (algo, family, per_update), group in sorted(groups.items()):
     if len({r["backend"] for r in group}) < 2:
       continue
     tasks = sorted({t for r in group for t in r["tasks"]})
@@ -92,7 +134,7 @@ def backend_comparison(runs: list[dict], out: Path) -> list[Path]:
     axes[0, 0].set_ylabel("success rate")
     axes[0, 0].legend(fontsize=8)
     fig.suptitle(f"{algo} on {family}: the same study on different physics")
-    paths.append(_save(fig, out / f"backends_{algo}_{family}.png"))
+    paths.append(_save(fig, out / f"backends_{algo}_{family}{_suffix(per_update)}.png"))
   return paths
 
 
@@ -136,6 +178,12 @@ def main(args: argparse.Namespace) -> None:
   root = Path(args.results)
   runs = leaderboard.load_runs(root)
   out = root / "plots"
-  paths = family_curves(runs, out) + backend_comparison(runs, out) + speed(leaderboard.load_speed(root), out)
+  paths = (family_curves(runs, out) + alpha_sweep(runs, out) + backend_comparison(runs, out)
+           + speed(leaderboard.load_speed(root), out))
+  # results/plots/ is generated: a figure no results file asks for any more (a renamed or removed
+  # run) goes, so the folder always matches the files.
+  for stale in sorted(set(out.glob("*.png")) - set(paths)):
+    stale.unlink()
+    print(f"removed {stale} (no results file makes it now)")
   for p in paths:
     print(f"wrote {p}")

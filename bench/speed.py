@@ -46,7 +46,7 @@ def _timed(fn, *args):
 
 
 def measure_physics(task: str, backend: str, batch: int, steps: int) -> dict:
-  env = envs.make(task, backend=backend, batch_size=batch)
+  env = envs.make(task, backend=backend)
   keys = jax.random.split(jax.random.PRNGKey(0), batch)
   ctrl = jax.random.uniform(jax.random.PRNGKey(1), (batch, env.action_size), minval=-1, maxval=1)
 

@@ -28,20 +28,19 @@ BACKENDS: tuple[str, ...] = tuple(_BACKENDS)
 DEFAULT_BACKEND = "mjx"
 
 
-def make(task: str | TaskSpec, backend: str = DEFAULT_BACKEND, batch_size: int = 1,
-         **overrides) -> LinkArmEnv:
+def make(task: str | TaskSpec, backend: str = DEFAULT_BACKEND, **overrides) -> LinkArmEnv:
   """The env of `task` ("reacher-2" ... "grasp-4" or a TaskSpec) on `backend`; `overrides` set
-  fields of the task spec (episode_length=..., reward_scale=...). `batch_size` is the number of
-  worlds it will be vmapped over in total, for backends that size buffers by it (warp)."""
+  fields of the task spec (episode_length=..., reward_scale=...). The env is unbatched: vmap it
+  (backends that size buffers, such as warp, size them from the traced batch)."""
   spec = task if isinstance(task, TaskSpec) else parse_task(task, **overrides)
-  return _make(spec, backend, batch_size)
+  return _make(spec, backend)
 
 
 @functools.lru_cache(maxsize=None)
-def _make(spec: TaskSpec, backend: str, batch_size: int) -> LinkArmEnv:
+def _make(spec: TaskSpec, backend: str) -> LinkArmEnv:
   # An env is pure functions of a frozen spec, so one per (spec, backend) is shared: programs
   # that use the same env then reuse its traced physics.
-  return LinkArmEnv(spec, backend, batch_size)
+  return LinkArmEnv(spec, backend)
 
 
 def available_backends() -> tuple[str, ...]:

@@ -22,11 +22,11 @@ class LinkArmEnv(Env):
   the physics state holds a NaN or Inf).
   """
 
-  def __init__(self, task: TaskSpec, backend: str = "mjx", batch_size: int = 1):
+  def __init__(self, task: TaskSpec, backend: str = "mjx"):
     self.task = task
     self.backend_name = backends.get(backend).name
     self.mj_model = mujoco.MjModel.from_xml_string(task.mjcf())
-    self.physics = backends.get(backend).make(self.mj_model, FRAME_SKIP, batch_size=batch_size)
+    self.physics = backends.get(backend).make(self.mj_model, FRAME_SKIP)
 
   @property
   def observation_size(self) -> int:

@@ -9,7 +9,11 @@ damping, standing in for friction with the table; arm, palm and fingers collide 
 
 At reset the arm points away from the ball: base angle uniform on [2pi/3, 4pi/3], other joints
 uniform on [-0.5, 0.5] rad; the gripper is open and the ball rests at (0.25, 0). Goal: (0, 0.25).
-Reward: -k * |ball - goal| + 1 on success. Success: the ball is within 3 cm of the goal and held,
+Reward: -k * (|grip point - ball| + |ball - goal|) + 1 on success, where the grip point lies
+between the fingers, halfway along them. The paper charges only the distance to the target; with
+the ball-to-goal term alone an arm that never touches the ball gets the same return whatever it
+does (-70.7 over an episode), so the policy gradient has nothing to follow until a contact
+happens by chance. The reach term is linkarm's stated deviation (results/REPRODUCTION.md). Success: the ball is within 3 cm of the goal and held,
 that is between the fingers (0 < local x < 4.5 cm, |local y| < 2.5 cm in the palm's frame) with
 the sliding finger closed by at least 5 mm. Extras: ball (x, y), ball velocity (vx, vy),
 fingertip-to-ball (dx, dy), finger slide position and velocity.
@@ -81,6 +85,13 @@ class GraspSpec(TaskSpec):
 
   def effector(self, qpos):
     return self.ball(qpos)
+
+  def grip_point(self, qpos):
+    tip, heading = self.tip(qpos)
+    return tip + FINGER_LENGTH / 2 * jnp.stack([jnp.cos(heading), jnp.sin(heading)])
+
+  def penalised_distance(self, qpos, distance):
+    return distance + jnp.linalg.norm(self.ball(qpos) - self.grip_point(qpos))
 
   def held(self, qpos):
     tip, heading = self.tip(qpos)

@@ -71,6 +71,10 @@ class TaskSpec(abc.ABC):
   def success(self, qpos: jax.Array, qvel: jax.Array, distance: jax.Array) -> jax.Array:
     return distance < self.success_radius
 
+  def penalised_distance(self, qpos: jax.Array, distance: jax.Array) -> jax.Array:
+    """What the reward charges k per metre for: the effector-to-target distance by default."""
+    return distance
+
   # --- shared by every family ------------------------------------------------------------------
   @property
   def name(self) -> str:
@@ -109,10 +113,12 @@ class TaskSpec(abc.ABC):
         joints, target, to_target, jnp.linalg.norm(to_target)[None], self.extras(qpos, qvel)])
 
   def reward(self, qpos: jax.Array, qvel: jax.Array) -> tuple[jax.Array, jax.Array, jax.Array]:
-    """(reward, success, distance): reward = -k * distance + 1 on the step that succeeds."""
+    """(reward, success, distance): reward = -k * penalised distance + 1 on the step that
+    succeeds; `distance` (effector to target) is what success and the `distance` metric use."""
     distance = jnp.linalg.norm(jnp.asarray(self.target) - self.effector(qpos))
     success = self.success(qpos, qvel, distance)
-    return -self.reward_scale * distance + success.astype(jnp.float32), success, distance
+    cost = self.penalised_distance(qpos, distance)
+    return -self.reward_scale * cost + success.astype(jnp.float32), success, distance
 
 
 def parse_task(name: str, **overrides) -> TaskSpec:

@@ -1,8 +1,8 @@
 """Physics backends behind one small protocol.
 
-A backend is one file here (envs/__init__.py imports them all: nothing else to edit) that registers a factory `make(mj_model, frame_skip, batch_size) -> Physics`
-(`batch_size`: how many worlds the env will be vmapped over in total; a hint for backends
-that size buffers, such as Warp's contact and constraint buffers).
+A backend is one file here (envs/__init__.py imports them all: nothing else to edit) that registers a factory `make(mj_model, frame_skip) -> Physics` of one world's functions; the env is
+vmapped over worlds, so a backend that sizes buffers by the number of worlds (warp, mujoco-warp)
+reads it from the traced batch in a custom batching rule.
 `Physics.step` advances one control step (frame_skip physics steps) with the controls held; the
 env reads only qpos and qvel back, so observation, reward and success are computed by the same
 code for every backend (a backend never knows the reward).

@@ -90,8 +90,7 @@ def unsupported(m: mujoco.MjModel, pipeline: str) -> list[str]:
 
 
 def _factory(pipeline: str):
-  def make(mj_model, frame_skip: int, batch_size: int = 1) -> Physics:
-    del batch_size   # nothing to size
+  def make(mj_model, frame_skip: int) -> Physics:
     problems = unsupported(mj_model, pipeline)
     if problems:
       task = mj_model.names.split(b"\0", 1)[0].decode() or "this model"

@@ -9,7 +9,7 @@ from envs.backends import Physics, register_backend
 
 
 @register_backend("mjx", requires=("mujoco.mjx",), description="MJX, impl=jax")
-def make(mj_model, frame_skip: int, batch_size: int = 1) -> Physics:
+def make(mj_model, frame_skip: int) -> Physics:
   model = mjx.put_model(mj_model, impl="jax")
   blank = mjx.make_data(model)
 

@@ -26,7 +26,7 @@ class HostState:
 
 
 @register_backend("mujoco", requires=("mujoco",), description="MuJoCo C on the host (reference)")
-def make(mj_model, frame_skip: int, batch_size: int = 1) -> Physics:
+def make(mj_model, frame_skip: int) -> Physics:
   # XLA may run the callbacks of several devices (a sharded run) at once: one MjData, used by
   # one callback at a time. (A thread-local MjData per callback thread crashed XLA's CPU client.)
   data = mujoco.MjData(mj_model)

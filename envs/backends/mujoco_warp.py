@@ -46,8 +46,7 @@ def _nan_on_overflow_kernel():
 
 @register_backend("mujoco-warp", requires=("mujoco_warp", "warp"),
                   description="mujoco_warp via warp.jax_callable (CUDA graph on GPU)")
-def make(mj_model, frame_skip: int, batch_size: int = 1) -> Physics:
-  del batch_size   # the Warp Data is made for the traced batch itself
+def make(mj_model, frame_skip: int) -> Physics:
   import mujoco_warp as mjw
   import warp as wp
   wp.config.quiet = True   # no line per kernel module loaded

@@ -5,17 +5,16 @@ not (no autodiff through the Warp path). Without a GPU, Warp runs its kernels on
 the first call compiles them (about 20 s per task here, cached under ~/.cache/warp).
 
 Buffers. MJX's Warp Data holds one contact buffer shared by all worlds (`naconmax` contacts in
-total) and a constraint buffer per world (`njmax` rows). Sizing them from a hint is fragile: a
-program that vmaps more worlds than the hint (bench parity vmaps four rollouts over an env made
-with batch_size=1) would share one world's contact buffer among them. So the carried state is
+total) and a constraint buffer per world (`njmax` rows). Sizing them from a batch-size hint given
+at construction would be fragile: a program that vmaps more worlds than the hint (bench parity
+vmaps four rollouts over one env) would share one world's contact buffer among them. So the carried state is
 not an mjx.Data but only what MuJoCo C carries from one control step to the next (qpos, qvel,
 qacc_warmstart, as the `mujoco` backend does), and each control step builds its Data inside a
 custom batching rule, where the true number of worlds N of the traced program is known (the
 product of all nested vmap sizes): naconmax = N * (per-world contact bound) and njmax = the
 per-world constraint bound, both derived from the model (`buffer_sizes`). The bounds are the
 most contacts each colliding geom pair can produce (by geom types, as MuJoCo Warp's
-narrowphase functions return them), so they cannot be exceeded; the `batch_size` hint is not
-needed (and not used): the buffers always match the program. Should a Warp buffer still overflow (a bound wrong for a future model), the world's
+narrowphase functions return them), so they cannot be exceeded: the buffers always match the program. Should a Warp buffer still overflow (a bound wrong for a future model), the world's
 qpos/qvel are set to NaN, so that the env's `nonfinite` metric and parity's `nonfinite_steps`
 report it instead of contacts being dropped silently.
 
@@ -133,8 +132,7 @@ def fold_worlds(worlds_step):
 
 
 @register_backend("warp", requires=("mujoco.mjx", "warp"), description="MJX, impl=warp (JAX FFI)")
-def make(mj_model, frame_skip: int, batch_size: int = 1) -> Physics:
-  del batch_size   # the buffers are sized from the traced batch itself (see above)
+def make(mj_model, frame_skip: int) -> Physics:
   import warp
   from mujoco import mjx
 

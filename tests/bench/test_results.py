@@ -2,6 +2,7 @@
 leaderboard and plots are a pure function of the files."""
 
 import json
+import re
 import sys
 
 import numpy as np
@@ -11,7 +12,7 @@ from bench import leaderboard, results
 from bench.__main__ import main
 
 
-def fake_run(algo, seeds=4, points=20, reduced=False, level=0.5, backend="mjx"):
+def fake_run(algo, seeds=4, points=20, reduced=False, level=0.5, backend="mjx", config=None):
   rng = np.random.default_rng(hash(algo) % 2**32)
   episodes = list(range(5, 5 * points + 1, 5))
   curves = {f"reacher-{n}": {
@@ -20,7 +21,7 @@ def fake_run(algo, seeds=4, points=20, reduced=False, level=0.5, backend="mjx"):
       "return": rng.normal(-30, 3, (seeds, points)).round(3).tolist(), "env_steps": 1.0}
       for n in (2, 3, 4)}
   return {"run_id": f"{algo}_x", "algo": algo, "tasks": list(curves), "family": "reacher",
-          "backend": backend, "reduced": reduced, "seed": 0, "config": {}, "updates": points,
+          "backend": backend, "reduced": reduced, "seed": 0, "config": config or {}, "updates": points,
           "episodes_per_task": 5 * points, "curves": curves, "nonfinite": [],
           "timing": {}, "device": "cpu-2cores", "versions": {"jax": "0", "mujoco": "0"},
           "command": "test", "created": "2026-01-01T00:00:00+00:00"}
@@ -54,6 +55,33 @@ def test_leaderboard_is_deterministic_and_keeps_quick_runs_apart(root, capsys):
   full, quick = text.split("## Reduced runs")
   assert "| reacher-2 | mtac |" in full and full.index("| reacher-2 | mtac |") < full.index("| reacher-2 | a2c |")
   assert "| reacher-2 | a2c |" in quick.split("## Speed")[0]
+
+
+def test_alpha_sweep_and_cross_backend_ranking(tmp_path, capsys):
+  write = lambda name, *a, **k: results.write_json(tmp_path / "runs" / f"{name}.json", "run", fake_run(*a, **k))
+  write("mtac", "mtac", level=0.9)
+  write("mtac0", "mtac", level=0.1, config={"alpha": 0.0})
+  write("mtac_batched", "mtac", level=0.2, config={"num_envs": 10})
+  write("a2c", "a2c", level=0.5)
+  write("mtac_warp", "mtac", level=0.3, backend="warp")
+  write("a2c_warp", "a2c", level=0.6, backend="warp")
+  assert main(["leaderboard", "--results", str(tmp_path)]) == 0
+  board = (tmp_path / "LEADERBOARD.md").read_text()
+  sweep = board.split("## MT-AC's transfer weight alpha")[1].split("\n## ")[0]
+  assert "| task | alpha 0 | alpha 0.5 |" in sweep and "| reacher-4 |" in sweep
+  assert "| reacher-2 | mtac (alpha 0) | mjx |" in board
+  ranking = board.split("## Ranking across backends")[1].split("## Speed")[0]
+  assert "| reacher-2 | 100 (1) | mjx | mtac (" in ranking and "| reacher-2 | 100 (1) | warp | a2c (" in ranking
+  # The report uses the paper's MT-AC (alpha 0.5, 1 episode per update), not the sweep or the
+  # batched run: with those, MT-AC would trail A2C.
+  report = (tmp_path / "REPRODUCTION.md").read_text()
+  mjx = report.split("## Backend `mjx`")[1].split("## Backend")[0]
+  lead = float(re.search(r"MT-AC minus A2C: ([+-][0-9.]+)", mjx).group(1))
+  assert lead > 0.2   # 0.9 - 0.5 with noise; the others would give about -0.3 and -0.4
+  assert main(["plot", "--results", str(tmp_path)]) == 0
+  names = sorted(p.name for p in (tmp_path / "plots").iterdir())
+  assert names == ["alpha_reacher_mjx.png", "backends_a2c_reacher.png", "backends_mtac_reacher.png",
+                   "curves_reacher_mjx.png", "curves_reacher_mjx_E10.png", "curves_reacher_warp.png"]
 
 
 def test_leaderboard_statistics():

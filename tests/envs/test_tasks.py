@@ -89,3 +89,17 @@ def test_grasp_success_needs_the_ball_held():
   qpos = jnp.array([np.pi, 0.0, 0.02, -0.25, 0.25])
   _, success, distance = task.reward(qpos, jnp.zeros(5))
   assert float(distance) < 1e-6 and not bool(success)
+
+
+def test_grasp_reward_charges_the_reach_to_the_ball_and_the_ball_to_the_goal():
+  task = envs.parse_task("grasp-2")
+  # Arm stretched along +x: palm at (0.4, 0), grip point 2 cm further; ball at rest at (0.25, 0).
+  stretched = jnp.array([0.0, 0.0, 0.0, 0.0, 0.0])
+  reward, success, distance = task.reward(stretched, jnp.zeros(5))
+  to_goal = np.hypot(0.25, 0.25)
+  np.testing.assert_allclose(distance, to_goal, atol=1e-6)          # the metric: ball to goal
+  np.testing.assert_allclose(reward, -(0.42 - 0.25) - to_goal, atol=1e-6)
+  # Folding the arm towards the ball earns more, although the ball has not moved: the gradient a
+  # policy follows before its first contact.
+  closer = jnp.array([-0.958, 1.916, 0.0, 0.0, 0.0])   # elbow bent: palm at (0.23, 0), near the ball
+  assert float(task.reward(closer, jnp.zeros(5))[0]) > float(reward)
