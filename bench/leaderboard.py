@@ -119,13 +119,13 @@ def training_tables(rows: list[dict]) -> list[str]:
     by_family[r["family"]].append(r)
   for family, fam_rows in by_family.items():
     out += [f"### {family}", "",
-            "| task | algorithm | backend | final success [95% CI] | IQM | final return [95% CI] | episodes to 50% | to 90% | AUC | seeds | episodes | episodes/update | NaN seeds | device |",
-            "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+            "| task | algorithm | backend | final success [95% CI] | IQM | final return [95% CI] | episodes to 50% | to 90% | AUC | seeds | episodes | episodes/update | NaN seeds | device | versions |",
+            "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in fam_rows:
       fmt = lambda e: "-" if e is None else str(e)
       out.append(f"| {r['task']} | {r['algo']} | {r['backend']} | {_ci(r['success'], r['success_ci'])} | "
                  f"{r['success_iqm']:.2f} | {_ci(r['return'], r['return_ci'], 1)} | {fmt(r['to50'])} | "
-                 f"{fmt(r['to90'])} | {r['auc']:.3f} | {r['seeds']} | {r['episodes']} | {r['per_update']} | {r['nonfinite']} | {r['device']} |")
+                 f"{fmt(r['to90'])} | {r['auc']:.3f} | {r['seeds']} | {r['episodes']} | {r['per_update']} | {r['nonfinite']} | {r['device']} | {r['versions']} |")
     out.append("")
   return out
 
@@ -171,23 +171,56 @@ def ranking_tables(rows: list[dict]) -> list[str]:
   return out + [""] if out else []
 
 
+def _versions(doc: dict) -> str:
+  v = doc.get("versions", {})
+  names = ("jax", "mujoco", "mujoco-warp", "warp-lang", "brax")
+  return ", ".join(f"{n} {v[n]}" for n in names if n in v) or "-"
+
+
+# The suite's speed targets, checked against whatever was measured (never asserted in tests).
+ENV_OVERHEAD_TARGET = 1.15     # env step / raw step at batch >= OVERHEAD_BATCH
+OVERHEAD_BATCH = 16384
+WARP_TARGET = ("warp", "reacher-2", 131072, 1e8)   # backend, task, batch, env steps/s
+
+
+def speed_targets(physics) -> list[str]:
+  """One line per target: met or not, on which points, from the measured rows (full runs only)."""
+  rows = [(d, r) for d, r in physics if not d.get("reduced") and r.get("valid") and "env_over_raw_cost" in r]
+  big = [(d, r) for d, r in rows if r["batch"] >= OVERHEAD_BATCH]
+  out = []
+  if big:
+    over = [f"{r['backend']} {r['task']} B={r['batch']} ({r['env_over_raw_cost']:.2f}, {d['device']})"
+            for d, r in big if r["env_over_raw_cost"] > ENV_OVERHEAD_TARGET]
+    out.append(f"- Env step at most {ENV_OVERHEAD_TARGET}x the raw step at B >= {OVERHEAD_BATCH}: "
+               + (f"met on all {len(big)} points." if not over else
+                  f"missed on {len(over)} of {len(big)} points: {'; '.join(over)}."))
+  backend, task, batch, goal = WARP_TARGET
+  hits = [(d, r) for d, r in rows if (r["backend"], r["task"], r["batch"]) == (backend, task, batch)]
+  for d, r in hits:
+    out.append(f"- `{backend}` at least {goal:.0e} env steps/s on {task} at B = {batch}: "
+               f"{r['env_steps_per_s']:.3g} on {d['device']}, {'met' if r['env_steps_per_s'] >= goal else 'not met'}.")
+  if not hits:
+    out.append(f"- `{backend}` at least {goal:.0e} env steps/s on {task} at B = {batch}: not measured.")
+  return ["### Targets", ""] + out + [""]
+
+
 def speed_tables(docs: list[dict]) -> list[str]:
   physics = [(d, r) for d in docs if d.get("mode") == "physics" for r in d["rows"]]
   train = [(d, r) for d in docs if d.get("mode") == "train" for r in d["rows"]]
-  out = []
+  out = speed_targets(physics) if physics else []
   if physics:
     out += ["### Physics and env steps/s", "",
             "One step = one 20 ms control step of one world. raw: the backend's own step; env: the "
             "whole env step with auto-reset; env/raw: the env step's cost relative to raw.", "",
-            "| device | backend | task | batch | raw steps/s | env steps/s | env/raw | compile s | valid |",
-            "|---|---|---|---|---|---|---|---|---|"]
+            "| device | backend | task | batch | raw steps/s | env steps/s | env/raw | compile s | valid | versions |",
+            "|---|---|---|---|---|---|---|---|---|---|"]
     for d, r in sorted(physics, key=lambda x: (x[0]["device"], x[1]["backend"], x[1]["task"], x[1]["batch"])):
       env = f"{r['env_steps_per_s']:.3g}" if "env_steps_per_s" in r else "-"
       ratio = f"{r['env_over_raw_cost']:.2f}" if "env_over_raw_cost" in r else "-"
       comp = f"{r['compile_s']['raw']:.1f}+{r['compile_s']['env']:.1f}" if "compile_s" in r else "-"
       backend = r["backend"] + (" (--quick point)" if d.get("reduced") else "")
       out.append(f"| {d['device']} | {backend} | {r['task']} | {r['batch']} | {r['raw_steps_per_s']:.3g} | "
-                 f"{env} | {ratio} | {comp} | {'yes' if r['valid'] else 'NO (NaN/Inf)'} |")
+                 f"{env} | {ratio} | {comp} | {'yes' if r['valid'] else 'NO (NaN/Inf)'} | {_versions(d)} |")
     out.append("")
   if train:
     out += ["### Training throughput", "",

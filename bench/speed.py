@@ -83,9 +83,9 @@ def measure_rollout(task: str, batch: int, steps: int) -> dict:
   datas = [mujoco.MjData(model) for _ in range(threads)]
   kind = mujoco.mjtState.mjSTATE_FULLPHYSICS
   state0 = np.zeros((batch, mujoco.mj_stateSize(model, kind)))
+  qpos0 = np.asarray(jax.vmap(spec.initial_state)(jax.random.split(jax.random.PRNGKey(0), batch))[0])
   for i in range(batch):
-    qpos, _ = spec.initial_state(jax.random.PRNGKey(i))
-    datas[0].qpos[:] = np.asarray(qpos)
+    datas[0].qpos[:] = qpos0[i]
     mujoco.mj_getState(model, datas[0], state0[i], kind)
   control = np.random.default_rng(0).uniform(-1, 1, (batch, 1, model.nu))
   control = np.repeat(control, steps * FRAME_SKIP, axis=1)
