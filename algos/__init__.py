@@ -1,9 +1,16 @@
 """linkarm's algorithms: `ALGOS` maps a name to its class; `make(name, config, tasks)`.
 
 Each algorithm is one file that registers itself (algos/a2c.py, mtac.py, distral.py).
+
+A name may carry overrides of the algorithm's own config fields, "mtac@alpha=0.25" (several:
+"mtac@alpha=0.25@n_step=5"), so that variants such as an alpha sweep train side by side in one
+program; fields the trainer reads for every algorithm (episodes, seeds, the learning rate, ...)
+cannot be overridden per algorithm.
 """
 
 from __future__ import annotations
+
+import json
 
 from algos.base import ALGOS, Algorithm, Batch
 from algos.config import Config
@@ -14,10 +21,43 @@ from envs.plugins import import_all
 import_all("algos", __path__, first=("a2c", "mtac", "distral"))
 
 
-def make(name: str, config: Config, tasks) -> Algorithm:
+# Config fields an algorithm reads itself (the rest are the trainer's, shared by the program).
+VARIANT_FIELDS = ("alpha", "kl_coef", "ent_coef", "entropy_coef", "n_step", "gamma", "init_log_std")
+
+
+def parse_variant(spec: str) -> tuple[str, dict]:
+  """"mtac@alpha=0.25" -> ("mtac", {"alpha": 0.25}); errors name the valid choices."""
+  name, *pairs = spec.split("@")
   if name not in ALGOS:
     raise ValueError(f"unknown algorithm {name!r}; valid algorithms: {', '.join(ALGOS)}")
-  return ALGOS[name](config, tuple(tasks))
+  overrides = {}
+  for pair in pairs:
+    key, eq, value = pair.partition("=")
+    if key not in VARIANT_FIELDS or not eq:
+      raise ValueError(f"{spec!r}: per-algorithm overrides are <field>=<number> with field one of "
+                       f"{', '.join(VARIANT_FIELDS)}; got {pair!r}")
+    try:
+      overrides[key] = json.loads(value)
+    except json.JSONDecodeError:
+      raise ValueError(f"{spec!r}: {key}={value!r} is not a number") from None
+  return name, overrides
 
 
-__all__ = ["ALGOS", "Algorithm", "Batch", "Config", "make"]
+def variant_config(spec: str, config: Config) -> Config:
+  """The config of one algorithm (variant): `config` with the spec's overrides, validated."""
+  _, overrides = parse_variant(spec)
+  return Config.from_dict({**config.to_dict(), **overrides}) if overrides else config
+
+
+def slug(spec: str) -> str:
+  """A file-name-safe form: "mtac@alpha=0.25" -> "mtac-alpha0.25"."""
+  return spec.replace("@", "-").replace("=", "")
+
+
+def make(spec: str, config: Config, tasks) -> Algorithm:
+  name, _ = parse_variant(spec)
+  return ALGOS[name](variant_config(spec, config), tuple(tasks))
+
+
+__all__ = ["ALGOS", "VARIANT_FIELDS", "Algorithm", "Batch", "Config", "make", "parse_variant",
+           "slug", "variant_config"]

@@ -5,6 +5,9 @@ tasks trained together, as in the paper; A2C's agents share nothing, so it is si
 with the paper's budgets (Reacher 3000 episodes, Insert and Grasp 5000; 20 seeds), writing
 results/runs/; then the leaderboard and the plots.
 
+--alpha-sweep [0,0.25,0.5,0.75,1] adds MT-AC at each alpha to every family's program (one
+compile, run side by side with the study's algorithms; "mtac@alpha=0.25" in results/runs/).
+
 --quick is a reduced suite for a 2-core CPU (at most 5 minutes): Reacher only, 3 seeds, 150
 episodes, a single small speed point. It says so in its output and in every results file.
 """
@@ -34,6 +37,8 @@ def add_parser(sub):
   p.add_argument("--episodes", type=int, default=None, help="override every family's budget")
   p.add_argument("--num-envs", type=int, default=None, help="episodes per task per update")
   p.add_argument("--alpha", type=float, default=None)
+  p.add_argument("--alpha-sweep", nargs="?", const="0,0.25,0.5,0.75,1", default=None,
+                 help="also train MT-AC at each of these alphas (default list: 0,0.25,0.5,0.75,1)")
   p.add_argument("--config", default=None)
   p.add_argument("--seed", type=int, default=0)
   p.add_argument("--devices", type=int, default=1, help="split the seeds over N local devices")
@@ -68,9 +73,21 @@ def main(args: argparse.Namespace) -> None:
     name = f"{args.backend}_quick.json" if args.quick else f"{args.backend}.json"
     results.write_json(root / "speed" / results.card_slug() / name, "speed",
                        {"mode": "physics", "rows": rows, "reduced": args.quick, **results.provenance()})
+  algo = args.algo
+  if args.alpha_sweep:
+    try:
+      alphas = [float(a) for a in args.alpha_sweep.split(",")]
+    except ValueError:
+      raise UsageError(f"--alpha-sweep takes a comma list of numbers in [0, 1], got {args.alpha_sweep!r}") from None
+    if any(not 0 <= a <= 1 for a in alphas):
+      raise UsageError(f"--alpha-sweep takes a comma list of numbers in [0, 1], got {args.alpha_sweep!r}")
+    # The study's own MT-AC already runs at --alpha (the paper's 0.5 by default).
+    study_alpha = args.alpha if args.alpha is not None else algos.Config().alpha
+    has_mtac = "mtac" in algo.split(",")
+    algo += "".join(f",mtac@alpha={a:g}" for a in alphas if not (has_mtac and a == study_alpha))
   for family in families:
     train_args = argparse.Namespace(
-        algo=args.algo, family=family, tasks=None, backend=args.backend, config=args.config,
+        algo=algo, family=family, tasks=None, backend=args.backend, config=args.config,
         seeds=args.seeds or (QUICK["seeds"] if args.quick else None),
         episodes=args.episodes or (QUICK["episodes"] if args.quick else BUDGETS[family]),
         num_envs=args.num_envs, alpha=args.alpha, seed=args.seed, devices=args.devices)

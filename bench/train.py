@@ -23,7 +23,7 @@ import envs
 from algos.config import Config
 from algos.train import Trainer
 from bench import checkpoint, results
-from bench.cli import UsageError, parse_list, positive_int
+from bench.cli import UsageError, positive_int
 
 CURVE_POINTS = 200   # curves are stored as the mean over this many equal bins of episodes
 
@@ -40,10 +40,11 @@ class Job:
 
   @property
   def run_id(self) -> str:
-    """Stable for the same job: family-or-tasks, backend, size and a hash of the config."""
+    """Stable for the same job: family-or-tasks, backend, size and a hash of the config and of
+    the algorithms trained together (they share the seeds' keys, so they are one experiment)."""
     families = {t.rsplit("-", 1)[0] for t in self.tasks}
     what = families.pop() if len(families) == 1 and len(self.tasks) == 3 else "+".join(self.tasks)
-    digest = hashlib.sha1(json.dumps([self.config.to_dict(), self.tasks, self.seed],
+    digest = hashlib.sha1(json.dumps([self.config.to_dict(), self.tasks, self.seed, self.algos],
                                      sort_keys=True).encode()).hexdigest()[:8]
     return f"{what}_{self.backend}_{'quick' if self.reduced else 'full'}_{digest}"
 
@@ -130,7 +131,8 @@ def _write(job, trainer, logs, failure, params, wall, compile_s, out_dir) -> lis
   updates = min(cfg.updates, sum(np.asarray(l[0]["loss"]).shape[1] for l in logs)) if logs else 0
   paths = []
   total_steps = 0.0
-  for a, algo in enumerate(job.algos):
+  for a, spec in enumerate(job.algos):
+    algo, _ = algos.parse_variant(spec)
     curves = {}
     for i, task in enumerate(job.tasks):
       def get(key):
@@ -149,10 +151,10 @@ def _write(job, trainer, logs, failure, params, wall, compile_s, out_dir) -> lis
     nonfinite_by_task = {t: _stack(logs, lambda c: np.asarray(c[a]["tasks"][i]["nonfinite"]))
                          for i, t in enumerate(job.tasks)}
     payload = {
-        "run_id": f"{algo}_{job.run_id}", "algo": algo, "tasks": list(job.tasks),
+        "run_id": f"{algos.slug(spec)}_{job.run_id}", "algo": algo, "variant": spec, "tasks": list(job.tasks),
         "family": job.tasks[0].rsplit("-", 1)[0] if len({t.rsplit('-', 1)[0] for t in job.tasks}) == 1 else None,
         "backend": job.backend, "reduced": job.reduced, "seed": job.seed,
-        "config": cfg.to_dict(), "updates": updates, "episodes_per_task": updates * cfg.num_envs,
+        "config": algos.variant_config(spec, cfg).to_dict(), "updates": updates, "episodes_per_task": updates * cfg.num_envs,
         "curves": curves,
         # Seeds frozen by the NaN guard: the update it fired at and the tasks whose physics or
         # reward went non-finite there (none listed: the loss or a gradient did).
@@ -176,7 +178,8 @@ def _write(job, trainer, logs, failure, params, wall, compile_s, out_dir) -> lis
 
 # --- command line ------------------------------------------------------------------------------
 def add_arguments(p: argparse.ArgumentParser) -> None:
-  p.add_argument("--algo", default="mtac", help=f"comma list of {', '.join(algos.ALGOS)}")
+  p.add_argument("--algo", default="mtac", help=f"comma list of {', '.join(algos.ALGOS)}; a name may "
+                 "carry overrides of its own config fields, e.g. mtac@alpha=0.25")
   group = p.add_mutually_exclusive_group()
   group.add_argument("--tasks", help="comma list of tasks")
   group.add_argument("--family", choices=sorted(envs.FAMILIES), help="the family's 2/3/4-link tasks")
@@ -215,7 +218,17 @@ def config_from_args(args, **defaults) -> Config:
 
 
 def job_from_args(args, reduced: bool = False, **defaults) -> Job:
-  names = parse_list(args.algo, tuple(algos.ALGOS), "algorithm")
+  names = tuple(s.strip() for s in args.algo.split(",") if s.strip())
+  config = config_from_args(args, **defaults)
+  try:
+    for spec in names:
+      algos.variant_config(spec, config)
+  except ValueError as e:
+    raise UsageError(str(e)) from None
+  if not names:
+    raise UsageError(f"--algo: name at least one of {', '.join(algos.ALGOS)}")
+  if len(set(names)) < len(names):
+    raise UsageError(f"--algo {args.algo}: an algorithm is listed twice")
   if args.family:
     tasks = tuple(f"{args.family}-{n}" for n in (2, 3, 4))
   else:
@@ -224,7 +237,7 @@ def job_from_args(args, reduced: bool = False, **defaults) -> Job:
       envs.parse_task(t)   # an unknown task or link count says what is valid
   if args.backend not in envs.BACKENDS:
     raise UsageError(f"unknown backend {args.backend!r}; valid backends: {', '.join(envs.BACKENDS)}")
-  return Job(config_from_args(args, **defaults), tuple(names), tasks, args.backend, args.seed, reduced,
+  return Job(config, tuple(names), tasks, args.backend, args.seed, reduced,
              getattr(args, "devices", 1))
 
 

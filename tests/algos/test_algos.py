@@ -1,5 +1,7 @@
 """The algorithms' wiring: padded inputs, Eq. 9 in MT-AC's gradient, Distral's closed forms."""
 
+import dataclasses
+
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -121,3 +123,17 @@ def test_distral_kl_term_only_covers_the_tasks_own_actions():
   final = grad["params"]["MLP_0"]["Dense_2"]["kernel"]          # [40, 4]: padded action dims
   assert np.abs(np.asarray(final[:, 2:])).max() == 0.0
   assert np.abs(np.asarray(final[:, :2])).max() > 0.0
+
+
+def test_a_variant_overrides_only_its_own_config_fields():
+  specs = [envs.parse_task(f"reacher-{n}") for n in (2, 3, 4)]
+  base = algos.Config(seeds=3, alpha=0.5)
+  algo = algos.make("mtac@alpha=0.25@n_step=5", base, specs)
+  assert type(algo).__name__ == "MTAC"
+  assert algo.config == dataclasses.replace(base, alpha=0.25, n_step=5)
+  assert algos.slug("mtac@alpha=0.25") == "mtac-alpha0.25"
+  assert algos.make("mtac", base, specs).config is base
+  with pytest.raises(ValueError, match="field one of alpha"):
+    algos.parse_variant("mtac@learning_rate=1")    # the trainer's, shared by the whole program
+  with pytest.raises(ValueError, match="valid algorithms"):
+    algos.parse_variant("ppo@alpha=1")

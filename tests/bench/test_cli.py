@@ -17,7 +17,11 @@ def run(argv, capsys):
 
 
 BAD = [
-    (["train", "--algo", "ppo"], "valid: a2c, mtac, distral-1col, distral-2col"),
+    (["train", "--algo", "ppo"], "valid algorithms: a2c, mtac, distral-1col, distral-2col"),
+    (["train", "--algo", "mtac@lr=2"], "field one of alpha, kl_coef"),
+    (["train", "--algo", "mtac@alpha=2"], "alpha must be in [0, 1]"),
+    (["train", "--algo", "mtac,mtac"], "listed twice"),
+    (["run", "--alpha-sweep", "0,2", "--no-speed"], "comma list of numbers in [0, 1]"),
     (["train", "--tasks", "reacher-7"], "valid link counts are 2 to 4"),
     (["train", "--tasks", "pusher-2"], "valid tasks: reacher-2"),
     (["train", "--backend", "physx"], "valid backends: mujoco, mjx"),
