@@ -98,13 +98,15 @@ def task_row(run: dict, task: str) -> dict:
   }
 
 
+_FAMILY_ORDER = {"reacher": 0, "insert": 1, "grasp": 2}
+
+
 def rows_from(runs: list[dict]) -> list[dict]:
   rows = []
   for run in runs:
     for task in run["tasks"]:
       rows.append({**task_row(run, task), "reduced": run["reduced"]})
-  order = {"reacher": 0, "insert": 1, "grasp": 2}
-  rows.sort(key=lambda r: (order.get(r["family"], 9), r["task"], -r["success"], r["algo"], r["backend"]))
+  rows.sort(key=lambda r: (_FAMILY_ORDER.get(r["family"], 9), r["task"], -r["success"], r["algo"], r["backend"]))
   return rows
 
 
@@ -114,11 +116,14 @@ def _ci(x, ci, digits=2):
 
 def training_tables(rows: list[dict]) -> list[str]:
   out = []
+  # One table per family and protocol: runs of 1 episode per update (the paper's) and batched
+  # runs learn at different rates per episode and are not ranked together.
   by_family = defaultdict(list)
   for r in rows:
-    by_family[r["family"]].append(r)
-  for family, fam_rows in by_family.items():
-    out += [f"### {family}", "",
+    by_family[(r["family"], r["per_update"])].append(r)
+  for (family, per_update), fam_rows in sorted(by_family.items(), key=lambda x: (_FAMILY_ORDER.get(x[0][0], 9), x[0])):
+    protocol = "the paper's protocol" if per_update == 1 else "batched"
+    out += [f"### {family}: {per_update} episode(s) per update ({protocol})", "",
             "| task | algorithm | backend | final success [95% CI] | IQM | final return [95% CI] | episodes to 50% | to 90% | AUC | seeds | episodes | episodes/update | NaN seeds | device | versions |",
             "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in fam_rows:

@@ -75,7 +75,8 @@ def family_curves(runs: list[dict], out: Path) -> list[Path]:
     for j, task in enumerate(tasks):
       axes[0, j].set_title(task)
       for row, (_, label) in enumerate(METRICS):
-        axes[row, j].set_ylabel(label)
+        if j == 0:
+          axes[row, j].set_ylabel(label)
         axes[row, j].set_xlabel("episodes")
         axes[row, j].grid(alpha=0.3)
     seeds = group[0]["curves"][tasks[0]]["success"]
