@@ -128,6 +128,25 @@ DEVIATIONS = (
 )
 
 
+def control(runs, idx, backend) -> list[str]:
+  """A2C against MT-AC at alpha = 0, whose agents get exactly A2C's gradients (tested): the same
+  algorithm twice, so their gap shows how far two runs differ by chance at this seed count."""
+  twins = [r for r in runs if r["backend"] == backend and r["algo"] == "mtac" and not r["reduced"]
+           and r["config"].get("alpha") == 0.0]
+  lines = []
+  for twin in twins:
+    cells = []
+    for task in twin["tasks"]:
+      a2c = idx.get((backend, task, "a2c"))
+      if a2c and a2c[1]["config"].get("num_envs", 1) == twin["config"].get("num_envs", 1):
+        cells.append(f"{task}: A2C {_fmt(a2c[0])}, MT-AC alpha 0 {_fmt(leaderboard.task_row(twin, task))}")
+    if cells:
+      lines += ["", "Control, the same algorithm run twice (A2C; MT-AC at alpha 0, whose actors get exactly "
+                "A2C's gradients): " + "; ".join(cells) + ". A gap between these is chance alone, the "
+                "yardstick for every difference above."]
+  return lines
+
+
 def render(runs) -> str:
   idx = _index(runs)
   lines = ["# Reproduction report", "",
@@ -144,5 +163,12 @@ def render(runs) -> str:
                       for (b, _, _), (r, _) in idx.items() if b == backend})
     lines += [f"## Backend `{backend}` ({'; '.join(details)})", "", "| claim | measured | verdict |", "|---|---|---|"]
     lines += [f"| {c} | {m} | {v} |" for c, m, v in claims(idx, backend)]
+    lines += control(runs, idx, backend)
     lines.append("")
+  full = [r for r in leaderboard.rows_from(runs) if not r["reduced"]]
+  sweep, ranking = leaderboard.alpha_tables(full), leaderboard.ranking_tables(full)
+  lines += ["## Beyond the paper: MT-AC's alpha (final success [95% CI])", ""] + (
+      sweep or ["Not measured (`python -m bench run --alpha-sweep`).", ""])
+  lines += ["## Beyond the paper: does the ranking hold across backends?", ""] + (
+      ranking or ["Not measured: no task has full runs of one protocol on two backends yet.", ""])
   return "\n".join(lines).rstrip() + "\n"

@@ -72,6 +72,18 @@ def test_mtac_actor_gradient_follows_eq_9(alpha):
                grad["tasks"][i]["actor"], expected)
 
 
+def test_mtac_at_alpha_0_gives_its_agents_exactly_a2c_gradients():
+  """The alpha sweep's alpha = 0 end is A2C: the shared critic is trained but moves nothing else."""
+  config = Config(alpha=0.0)
+  a2c, mtac = algos.make("a2c", config, TASKS), algos.make("mtac", config, TASKS)
+  params = mtac.init(jax.random.key(0))
+  batches = tuple(fake_batch(t, jax.random.key(i)) for i, t in enumerate(TASKS))
+  g_a2c = jax.grad(lambda p: a2c.loss(p, batches)[0])({"tasks": params["tasks"]})
+  g_mtac = jax.grad(lambda p: mtac.loss(p, batches)[0])(params)
+  for x, y in zip(jax.tree.leaves(g_a2c["tasks"]), jax.tree.leaves(g_mtac["tasks"]), strict=True):
+    np.testing.assert_array_equal(x, y)
+
+
 def test_distilled_policy_reads_padded_obs_and_masks_actions():
   algo = algos.make("distral-1col", Config(), TASKS)
   params = algo.init(jax.random.key(0))
