@@ -86,7 +86,7 @@ def task_row(run: dict, task: str) -> dict:
   mean_curve = smooth(success.mean(axis=0))
   return {
       "family": run.get("family") or "mixed", "task": task, "algo": algo_label(run), "backend": run["backend"],
-      "alpha": run["config"].get("alpha", 0.5),
+      "alpha": run["config"].get("alpha", PAPER_ALPHA),
       "seeds": success.shape[0], "episodes": int(episodes[-1]),
       "success": float(fs.mean()), "success_ci": bootstrap_ci(fs), "success_iqm": iqm(fs),
       "return": float(fr.mean()), "return_ci": bootstrap_ci(fr),
