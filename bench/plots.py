@@ -44,6 +44,30 @@ def _save(fig, path: Path) -> Path:
   return path
 
 
+def _by_links(tasks) -> list[str]:
+  return sorted(tasks, key=lambda t: int(t.rsplit("-", 1)[1]))
+
+
+def _alpha(run: dict) -> float:
+  return run["config"].get("alpha", leaderboard.PAPER_ALPHA)
+
+
+def _success_row(lines, title: str, path: Path) -> Path:
+  """One panel per task of success-rate curves; lines = [(run, label, colour)]."""
+  tasks = _by_links({t for r, _, _ in lines for t in r["tasks"]})
+  fig, axes = plt.subplots(1, len(tasks), figsize=(4.2 * len(tasks), 3.4), squeeze=False)
+  for r, label, colour in lines:
+    for j, task in enumerate(tasks):
+      c = r["curves"][task]
+      _band(axes[0, j], np.asarray(c["episodes"]), np.asarray(c["success"]), label, colour)
+      axes[0, j].set_title(task)
+      axes[0, j].set_xlabel("episodes")
+  axes[0, 0].set_ylabel("success rate")
+  axes[0, 0].legend(fontsize=8)
+  fig.suptitle(title)
+  return _save(fig, path)
+
+
 def _per_update(run: dict) -> int:
   return run["config"].get("num_envs", 1)
 
@@ -63,7 +87,7 @@ def family_curves(runs: list[dict], out: Path) -> list[Path]:
       groups[(r["family"], r["backend"], _per_update(r), r["reduced"])].append(r)
   paths = []
   for (family, backend, per_update, reduced), group in sorted(groups.items()):
-    tasks = sorted({t for r in group for t in r["tasks"]}, key=lambda t: int(t.rsplit("-", 1)[1]))
+    tasks = _by_links({t for r in group for t in r["tasks"]})
     fig, axes = plt.subplots(2, len(tasks), figsize=(4.2 * len(tasks), 6.5), squeeze=False)
     for r in sorted(group, key=lambda r: r["algo"]):
       for j, task in enumerate(tasks):
@@ -94,24 +118,14 @@ def alpha_sweep(runs: list[dict], out: Path) -> list[Path]:
       groups[(r["family"], r["backend"], _per_update(r))].append(r)
   paths = []
   for (family, backend, per_update), group in sorted(groups.items()):
-    alphas = sorted({r["config"].get("alpha", leaderboard.PAPER_ALPHA) for r in group})
+    alphas = sorted({_alpha(r) for r in group})
     if len(alphas) < 2:
       continue
-    tasks = sorted({t for r in group for t in r["tasks"]}, key=lambda t: int(t.rsplit("-", 1)[1]))
-    fig, axes = plt.subplots(1, len(tasks), figsize=(4.2 * len(tasks), 3.4), squeeze=False)
     colours = plt.get_cmap("viridis")(np.linspace(0, 0.9, len(alphas)))
-    for r in sorted(group, key=lambda r: r["config"].get("alpha", leaderboard.PAPER_ALPHA)):
-      alpha = r["config"].get("alpha", leaderboard.PAPER_ALPHA)
-      for j, task in enumerate(tasks):
-        c = r["curves"][task]
-        _band(axes[0, j], np.asarray(c["episodes"]), np.asarray(c["success"]), f"alpha {alpha:g}",
-              colours[alphas.index(alpha)])
-        axes[0, j].set_title(task)
-        axes[0, j].set_xlabel("episodes")
-    axes[0, 0].set_ylabel("success rate")
-    axes[0, 0].legend(fontsize=8)
-    fig.suptitle(f"MT-AC on {family} ({backend}): the transfer weight alpha (0 = A2C's advantage)")
-    paths.append(_save(fig, out / f"alpha_{family}_{backend}{_suffix(per_update)}.png"))
+    lines = [(r, f"alpha {_alpha(r):g}", colours[alphas.index(_alpha(r))]) for r in sorted(group, key=_alpha)]
+    paths.append(_success_row(
+        lines, f"MT-AC on {family} ({backend}): the transfer weight alpha (0 = A2C's advantage)",
+        out / f"alpha_{family}_{backend}{_suffix(per_update)}.png"))
   return paths
 
 
@@ -124,18 +138,9 @@ def backend_comparison(runs: list[dict], out: Path) -> list[Path]:
   for (algo, family, per_update), group in sorted(groups.items()):
     if len({r["backend"] for r in group}) < 2:
       continue
-    tasks = sorted({t for r in group for t in r["tasks"]})
-    fig, axes = plt.subplots(1, len(tasks), figsize=(4.2 * len(tasks), 3.4), squeeze=False)
-    for k, r in enumerate(sorted(group, key=lambda r: r["backend"])):
-      for j, task in enumerate(tasks):
-        c = r["curves"][task]
-        _band(axes[0, j], np.asarray(c["episodes"]), np.asarray(c["success"]), r["backend"], f"C{k}")
-        axes[0, j].set_title(task)
-        axes[0, j].set_xlabel("episodes")
-    axes[0, 0].set_ylabel("success rate")
-    axes[0, 0].legend(fontsize=8)
-    fig.suptitle(f"{algo} on {family}: the same study on different physics")
-    paths.append(_save(fig, out / f"backends_{algo}_{family}{_suffix(per_update)}.png"))
+    lines = [(r, r["backend"], f"C{k}") for k, r in enumerate(sorted(group, key=lambda r: r["backend"]))]
+    paths.append(_success_row(lines, f"{algo} on {family}: the same study on different physics",
+                              out / f"backends_{algo}_{family}{_suffix(per_update)}.png"))
   return paths
 
 

@@ -78,7 +78,7 @@ def main(args: argparse.Namespace) -> None:
     try:
       alphas = [float(a) for a in args.alpha_sweep.split(",")]
     except ValueError:
-      raise UsageError(f"--alpha-sweep takes a comma list of numbers in [0, 1], got {args.alpha_sweep!r}") from None
+      alphas = [-1.0]   # not numbers: fails the range check below, with the one message
     if any(not 0 <= a <= 1 for a in alphas):
       raise UsageError(f"--alpha-sweep takes a comma list of numbers in [0, 1], got {args.alpha_sweep!r}")
     # The study's own MT-AC already runs at --alpha (the paper's 0.5 by default).
