@@ -66,27 +66,39 @@ def episodes_to(episodes: np.ndarray, mean_success: np.ndarray, level: float):
 PAPER_ALPHA = 0.5
 
 
+def run_alpha(run: dict) -> float:
+  return run["config"].get("alpha", PAPER_ALPHA)
+
+
+def is_paper_algorithm(run: dict) -> bool:
+  """False for MT-AC runs of the alpha sweep (alpha other than the paper's)."""
+  return run["algo"] != "mtac" or run_alpha(run) == PAPER_ALPHA
+
+
 def algo_label(run: dict) -> str:
   """The algorithm's name; MT-AC runs off the paper's alpha carry it (the alpha sweep)."""
-  alpha = run["config"].get("alpha", PAPER_ALPHA)
-  return run["algo"] if run["algo"] != "mtac" or alpha == PAPER_ALPHA else f"mtac (alpha {alpha:g})"
+  return run["algo"] if is_paper_algorithm(run) else f"mtac (alpha {run_alpha(run):g})"
+
+
+def seed_curves(run: dict, task: str, key: str) -> np.ndarray:
+  """[seeds, points] of one curve, without the seeds the NaN guard flagged."""
+  c = run["curves"][task]
+  flagged = {f["seed"] for f in run.get("nonfinite", [])}
+  keep = [s for s in range(len(c[key])) if s not in flagged]
+  if not keep:
+    raise results.ResultsError(f"{run['run_id']}: every seed went non-finite; nothing to rank")
+  return np.asarray([c[key][s] for s in keep], float)
 
 
 def task_row(run: dict, task: str) -> dict:
   """One leaderboard row; seeds the NaN guard flagged are left out (and counted)."""
-  c = run["curves"][task]
-  episodes = np.asarray(c["episodes"], float)
-  flagged = {f["seed"] for f in run.get("nonfinite", [])}
-  keep = [s for s in range(len(c["success"])) if s not in flagged]
-  if not keep:
-    raise results.ResultsError(f"{run['run_id']}: every seed went non-finite; nothing to rank")
-  success = np.asarray([c["success"][s] for s in keep], float)
-  ret = np.asarray([c["return"][s] for s in keep], float)
+  episodes = np.asarray(run["curves"][task]["episodes"], float)
+  success, ret = seed_curves(run, task, "success"), seed_curves(run, task, "return")
   fs, fr = final(success), final(ret)
   mean_curve = smooth(success.mean(axis=0))
   return {
       "family": run.get("family") or "mixed", "task": task, "algo": algo_label(run), "backend": run["backend"],
-      "alpha": run["config"].get("alpha", PAPER_ALPHA),
+      "alpha": run_alpha(run),
       "seeds": success.shape[0], "episodes": int(episodes[-1]),
       "success": float(fs.mean()), "success_ci": bootstrap_ci(fs), "success_iqm": iqm(fs),
       "return": float(fr.mean()), "return_ci": bootstrap_ci(fr),

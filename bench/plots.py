@@ -48,10 +48,6 @@ def _by_links(tasks) -> list[str]:
   return sorted(tasks, key=lambda t: int(t.rsplit("-", 1)[1]))
 
 
-def _alpha(run: dict) -> float:
-  return run["config"].get("alpha", leaderboard.PAPER_ALPHA)
-
-
 def _success_row(lines, title: str, path: Path) -> Path:
   """One panel per task of success-rate curves; lines = [(run, label, colour)]."""
   tasks = _by_links({t for r, _, _ in lines for t in r["tasks"]})
@@ -76,14 +72,10 @@ def _suffix(per_update: int) -> str:
   return "" if per_update == 1 else f"_E{per_update}"
 
 
-def _paper_alpha(run: dict) -> bool:
-  return leaderboard.algo_label(run) == run["algo"]
-
-
 def family_curves(runs: list[dict], out: Path) -> list[Path]:
   groups = defaultdict(list)
   for r in runs:
-    if r.get("family") and _paper_alpha(r):
+    if r.get("family") and leaderboard.is_paper_algorithm(r):
       groups[(r["family"], r["backend"], _per_update(r), r["reduced"])].append(r)
   paths = []
   for (family, backend, per_update, reduced), group in sorted(groups.items()):
@@ -118,11 +110,14 @@ def alpha_sweep(runs: list[dict], out: Path) -> list[Path]:
       groups[(r["family"], r["backend"], _per_update(r))].append(r)
   paths = []
   for (family, backend, per_update), group in sorted(groups.items()):
-    alphas = sorted({_alpha(r) for r in group})
+    alphas = sorted({leaderboard.run_alpha(r) for r in group})
     if len(alphas) < 2:
       continue
     colours = plt.get_cmap("viridis")(np.linspace(0, 0.9, len(alphas)))
-    lines = [(r, f"alpha {_alpha(r):g}", colours[alphas.index(_alpha(r))]) for r in sorted(group, key=_alpha)]
+    lines = []
+    for r in sorted(group, key=leaderboard.run_alpha):
+      alpha = leaderboard.run_alpha(r)
+      lines.append((r, f"alpha {alpha:g}", colours[alphas.index(alpha)]))
     paths.append(_success_row(
         lines, f"MT-AC on {family} ({backend}): the transfer weight alpha (0 = A2C's advantage)",
         out / f"alpha_{family}_{backend}{_suffix(per_update)}.png"))
@@ -132,7 +127,7 @@ def alpha_sweep(runs: list[dict], out: Path) -> list[Path]:
 def backend_comparison(runs: list[dict], out: Path) -> list[Path]:
   groups = defaultdict(list)
   for r in runs:
-    if r.get("family") and not r["reduced"] and _paper_alpha(r):
+    if r.get("family") and not r["reduced"] and leaderboard.is_paper_algorithm(r):
       groups[(r["algo"], r["family"], _per_update(r))].append(r)
   paths = []
   for (algo, family, per_update), group in sorted(groups.items()):

@@ -7,8 +7,6 @@ with no runs for a claim it says "not measured". Nothing here is typed by hand.
 
 from __future__ import annotations
 
-from collections import defaultdict
-
 import numpy as np
 
 from bench import leaderboard
@@ -27,8 +25,7 @@ def _index(runs):
   """{(backend, task, algo): (row, run)} over full runs; of several runs of one algorithm on one
   backend, the one closest to the paper's protocol. MT-AC runs of the alpha sweep (alpha other
   than the paper's 0.5) are not the paper's algorithm and are left out."""
-  paper = [r for r in runs
-           if not r["reduced"] and (r["algo"] != "mtac" or r["config"].get("alpha", 0.5) == 0.5)]
+  paper = [r for r in runs if not r["reduced"] and leaderboard.is_paper_algorithm(r)]
   out = {}
   for run in sorted(paper, key=_faithfulness, reverse=True):
     for task in run["tasks"]:
@@ -37,10 +34,8 @@ def _index(runs):
 
 
 def _curve(run, task):
-  c = run["curves"][task]
-  flagged = {f["seed"] for f in run.get("nonfinite", [])}
-  success = np.asarray([s for i, s in enumerate(c["success"]) if i not in flagged], float)
-  return np.asarray(c["episodes"]), leaderboard.smooth(success.mean(axis=0))
+  success = leaderboard.seed_curves(run, task, "success")
+  return np.asarray(run["curves"][task]["episodes"]), leaderboard.smooth(success.mean(axis=0))
 
 
 def _fmt(row):
@@ -132,7 +127,7 @@ def control(runs, idx, backend) -> list[str]:
   """A2C against MT-AC at alpha = 0, whose agents get exactly A2C's gradients (tested): the same
   algorithm twice, so their gap shows how far two runs differ by chance at this seed count."""
   twins = [r for r in runs if r["backend"] == backend and r["algo"] == "mtac" and not r["reduced"]
-           and r["config"].get("alpha") == 0.0]
+           and leaderboard.run_alpha(r) == 0.0]
   lines = []
   for twin in twins:
     cells = []
