@@ -153,26 +153,22 @@ def main(args: argparse.Namespace) -> None:
       for family in parse_list(args.families, tuple(envs.FAMILIES), "family"):
         for b in batches:
           rows += measure_training(family, backend, b, args.updates, parse_list(args.algo, tuple(algos.ALGOS), "algorithm"))
-          path = results.write_json(out / f"train_{backend}.json", "speed",
-                                    {"mode": "train", "rows": rows, **results.provenance()})
-      print(f"wrote {path}")
+          path = _write_merged(out / f"train_{backend}.json", rows, complete=False, mode="train")
+      print(f"wrote {_write_merged(path, rows, complete=True, mode='train')}")
     return
   for backend in backends:
-    rows = []
+    path, rows = out / f"{backend}.json", []
     for task in tasks:
       for b in batches:
         row = measure_physics(task, backend, b, args.steps)
         rows.append(row)
         # Rewritten (atomically) after every point: a run cut short keeps what it measured.
-        results.write_json(out / f"{backend}.json", "speed",
-                           {"mode": "physics", "rows": rows, "complete": False, **results.provenance()})
+        _write_merged(path, rows, complete=False)
         flag = "" if row["valid"] else f"  NONFINITE in {row['nonfinite_worlds']} worlds: not a valid result"
         print(f"{backend:>16} {task:<10} B={b:<7} raw {row['raw_steps_per_s']:.3g}/s  env "
               f"{row['env_steps_per_s']:.3g}/s  env/raw cost {row['env_over_raw_cost']:.2f}  "
               f"compile {row['compile_s']['raw']:.1f}+{row['compile_s']['env']:.1f} s{flag}", flush=True)
-    path = results.write_json(out / f"{backend}.json", "speed",
-                              {"mode": "physics", "rows": rows, "complete": True, **results.provenance()})
-    print(f"wrote {path}")
+    print(f"wrote {_write_merged(path, rows, complete=True)}")
   if not args.no_rollout:   # the MuJoCo C baseline: once per call, in its own file
     rows = []
     for task in tasks:
@@ -180,10 +176,33 @@ def main(args: argparse.Namespace) -> None:
       rows.append(measure_rollout(task, b, args.steps))
       print(f"{'mujoco.rollout':>16} {task:<10} B={b:<7} raw {rows[-1]['raw_steps_per_s']:.3g}/s on "
             f"{rows[-1]['threads']} threads", flush=True)
-    path = results.write_json(out / "mujoco.rollout.json", "speed",
-                              {"mode": "physics", "rows": rows, "complete": True, **results.provenance()})
-    print(f"wrote {path}")
+    print(f"wrote {_write_merged(out / 'mujoco.rollout.json', rows, complete=True)}")
   _summary(out)
+
+
+# What one measured point is, per mode: a later call re-measuring it replaces it.
+_POINT = {"physics": lambda r: (envs.TASKS.index(r["task"]), r["batch"]),
+          "train": lambda r: (tuple(envs.FAMILIES).index(r["family"]), r["algo"], r["num_envs"])}
+
+
+def _write_merged(path: Path, rows: list[dict], complete: bool, mode: str = "physics") -> Path:
+  """Write `rows` to `path`, keeping the points of an earlier file there that this call does not
+  re-measure, when that file came from the same device and package versions (so a matrix can be
+  filled in over several calls, and a call cut short loses only its own unfinished points).
+  Every row records the command that measured it."""
+  here = results.provenance()
+  rows = [{**r, "command": r.get("command", here["command"])} for r in rows]
+  kept = []
+  if path.exists():
+    old = results.load_json(path, "speed")
+    if (old.get("device"), old.get("versions")) == (here["device"], here["versions"]):
+      done = {_POINT[mode](r) for r in rows}
+      kept = [{**r, "command": r.get("command", old.get("command"))} for r in old["rows"]
+              if _POINT[mode](r) not in done]
+    elif complete:
+      print(f"{path}: replacing the points of an earlier file from another device or package versions")
+  return results.write_json(path, "speed", {"mode": mode, "rows": sorted(kept + rows, key=_POINT[mode]),
+                                             "complete": complete, **here})
 
 
 def _summary(out: Path) -> None:

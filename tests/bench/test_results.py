@@ -114,3 +114,21 @@ def test_plots_are_written(root, capsys):
   assert main(["plot", "--results", str(root)]) == 0
   names = sorted(p.name for p in (root / "plots").iterdir())
   assert names == ["curves_reacher_mjx.png", "curves_reacher_mjx_quick.png"]
+
+
+def test_speed_points_merge_over_calls(tmp_path, monkeypatch):
+  """A matrix filled in over several calls: a later call adds its points, replaces the ones it
+  re-measures, and keeps nothing measured under other package versions."""
+  from bench import speed
+  path = tmp_path / "mjx.json"
+  point = lambda task, batch, v: {"task": task, "batch": batch, "backend": "mjx", "env_steps_per_s": v}
+  speed._write_merged(path, [point("reacher-3", 64, 1.0), point("reacher-2", 64, 2.0)], complete=True)
+  speed._write_merged(path, [point("reacher-2", 64, 3.0), point("reacher-2", 8, 4.0)], complete=True)
+  rows = results.load_json(path, "speed")["rows"]
+  assert [(r["task"], r["batch"], r["env_steps_per_s"]) for r in rows] == [
+      ("reacher-2", 8, 4.0), ("reacher-2", 64, 3.0), ("reacher-3", 64, 1.0)]
+  assert all(r["command"] for r in rows)
+  real = results.versions
+  monkeypatch.setattr(results, "versions", lambda: {**real(), "mujoco": "other"})
+  speed._write_merged(path, [point("reacher-4", 64, 5.0)], complete=True)
+  assert [r["task"] for r in results.load_json(path, "speed")["rows"]] == ["reacher-4"]
