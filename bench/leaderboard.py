@@ -221,11 +221,33 @@ def speed_targets(physics) -> list[str]:
   return ["### Targets", ""] + out + [""]
 
 
+def speed_matrix(physics) -> list[str]:
+  """Per device: env steps/s with backends x tasks as rows and batch sizes as columns, the whole
+  matrix at a glance (full runs only; a NaN/Inf point is shown as such, not as a speed)."""
+  out = []
+  for device in sorted({d["device"] for d, _ in physics}):
+    rows = [r for d, r in physics if d["device"] == device and not d.get("reduced") and "env_steps_per_s" in r]
+    if not rows:
+      continue
+    batches = sorted({r["batch"] for r in rows})
+    cell = {(r["backend"], r["task"], r["batch"]): r for r in rows}
+    out += [f"### Env steps/s on {device}", "",
+            "| backend | task | " + " | ".join(f"B={b}" for b in batches) + " |",
+            "|---|---|" + "---|" * len(batches)]
+    for backend, task in sorted({(r["backend"], r["task"]) for r in rows}):
+      vals = [cell.get((backend, task, b)) for b in batches]
+      out.append(f"| {backend} | {task} | " + " | ".join(
+          "-" if r is None else f"{r['env_steps_per_s']:.3g}" if r["valid"] else "NaN/Inf" for r in vals) + " |")
+    out.append("")
+  return out
+
+
 def speed_tables(docs: list[dict]) -> list[str]:
   physics = [(d, r) for d in docs if d.get("mode") == "physics" for r in d["rows"]]
   train = [(d, r) for d in docs if d.get("mode") == "train" for r in d["rows"]]
   out = speed_targets(physics) if physics else []
   if physics:
+    out += speed_matrix(physics)
     out += ["### Physics and env steps/s", "",
             "One step = one 20 ms control step of one world. raw: the backend's own step; env: the "
             "whole env step with auto-reset; env/raw: the env step's cost relative to raw.", "",
