@@ -226,7 +226,8 @@ def speed_matrix(physics) -> list[str]:
   matrix at a glance (full runs only; a NaN/Inf point is shown as such, not as a speed)."""
   out = []
   for device in sorted({d["device"] for d, _ in physics}):
-    rows = [r for d, r in physics if d["device"] == device and not d.get("reduced") and "env_steps_per_s" in r]
+    rows = [r for d, r in physics if d["device"] == device and not d.get("reduced")
+            and ("env_steps_per_s" in r or "unsupported" in r)]
     if not rows:
       continue
     batches = sorted({r["batch"] for r in rows})
@@ -237,17 +238,21 @@ def speed_matrix(physics) -> list[str]:
     for backend, task in sorted({(r["backend"], r["task"]) for r in rows}):
       vals = [cell.get((backend, task, b)) for b in batches]
       out.append(f"| {backend} | {task} | " + " | ".join(
-          "-" if r is None else f"{r['env_steps_per_s']:.3g}" if r["valid"] else "NaN/Inf" for r in vals) + " |")
+          "-" if r is None else "unsupported" if "unsupported" in r else
+          f"{r['env_steps_per_s']:.3g}" if r["valid"] else "NaN/Inf" for r in vals) + " |")
     out.append("")
+    why = sorted({(r["backend"], r["task"], r["unsupported"]) for r in rows if "unsupported" in r})
+    out += [f"- {backend} on {task}: unsupported ({reason})" for backend, task, reason in why]
+    out += [""] if why else []
   return out
 
 
 def speed_tables(docs: list[dict]) -> list[str]:
-  physics = [(d, r) for d in docs if d.get("mode") == "physics" for r in d["rows"]]
+  recorded = [(d, r) for d in docs if d.get("mode") == "physics" for r in d["rows"]]
+  physics = [(d, r) for d, r in recorded if "unsupported" not in r]
   train = [(d, r) for d in docs if d.get("mode") == "train" for r in d["rows"]]
-  out = speed_targets(physics) if physics else []
+  out = (speed_targets(physics) if physics else []) + speed_matrix(recorded)
   if physics:
-    out += speed_matrix(physics)
     out += ["### Physics and env steps/s", "",
             "One step = one 20 ms control step of one world. raw: the backend's own step; env: the "
             "whole env step with auto-reset; env/raw: the env step's cost relative to raw.", "",

@@ -114,7 +114,7 @@ def main(args: argparse.Namespace) -> None:
     for backend in backends:
       try:
         row = compare(task, backend, args.steps, reference=reference)
-      except ValueError as e:   # a pipeline that cannot express the task says so; record it
+      except envs.backends.UnsupportedTask as e:   # a pipeline that cannot express the task says so
         row = {"task": task, "backend": backend, "unsupported": str(e)}
         print(f"{backend:>18} {task:<10} unsupported: {str(e)[:100]}", flush=True)
         rows.append(row)

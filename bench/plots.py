@@ -150,21 +150,24 @@ def speed(docs: list[dict], out: Path) -> list[Path]:
             (r["batch"], r["env_steps_per_s"], r["valid"]))
   paths = []
   for family in sorted({k[0] for k in series}):
-    fig, ax = plt.subplots(figsize=(6.5, 4.5))
-    for (fam, device, backend, task), pts in sorted(series.items()):
-      if fam != family:
-        continue
-      pts = sorted(pts)
-      b, s, ok = zip(*pts)
-      line, = ax.loglog(b, s, marker="o", label=f"{backend} {task} ({device})")
-      bad = [(x, y) for x, y, v in pts if not v]
-      if bad:
-        ax.scatter(*zip(*bad), marker="x", s=80, color="k", zorder=5)
-    ax.set_xlabel("batch (worlds)")
-    ax.set_ylabel("env steps/s (20 ms control steps)")
-    ax.set_title(f"{family}: env steps/s against batch (x: NaN/Inf, not valid)")
-    ax.grid(alpha=0.3, which="both")
-    ax.legend(fontsize=7)
+    # One panel per device: a card's and a CPU's speeds differ by orders of magnitude.
+    devices = sorted({k[1] for k in series if k[0] == family})
+    fig, axes = plt.subplots(1, len(devices), figsize=(6.5 * len(devices), 4.5), squeeze=False)
+    for ax, device in zip(axes[0], devices):
+      for (fam, dev, backend, task), pts in sorted(series.items()):
+        if (fam, dev) != (family, device):
+          continue
+        pts = sorted(pts)
+        b, s, _ = zip(*pts)
+        ax.loglog(b, s, marker="o", label=f"{backend} {task}")
+        bad = [(x, y) for x, y, v in pts if not v]
+        if bad:
+          ax.scatter(*zip(*bad), marker="x", s=80, color="k", zorder=5)
+      ax.set_xlabel("batch (worlds)")
+      ax.set_ylabel("env steps/s (20 ms control steps)")
+      ax.set_title(f"{family} on {device} (x: NaN/Inf, not valid)")
+      ax.grid(alpha=0.3, which="both")
+      ax.legend(fontsize=7)
     paths.append(_save(fig, out / f"speed_{family}.png"))
   return paths
 

@@ -8,7 +8,8 @@ Counting: one step is one control step of one world (FRAME_SKIP = 2 physics step
 - --train: env-steps/s of a whole training update (rollout + losses + Adam) per algorithm,
   counting every simulated world-step (all of the batch runs to the episode's step limit).
 Compile time (XLA compile + a first, warm-up call) is measured apart from run time (a second call). A point
-whose state goes NaN/Inf is marked "nonfinite" and its speed is not a valid result.
+whose state goes NaN/Inf is marked "nonfinite" and its speed is not a valid result; a task that a
+backend cannot express is recorded as "unsupported", with the reason.
 """
 
 from __future__ import annotations
@@ -160,7 +161,12 @@ def main(args: argparse.Namespace) -> None:
     path, rows = out / f"{backend}.json", []
     for task in tasks:
       for b in batches:
-        row = measure_physics(task, backend, b, args.steps)
+        try:
+          row = measure_physics(task, backend, b, args.steps)
+        except envs.backends.UnsupportedTask as e:   # recorded, so the matrix says why it is empty
+          rows.append({"task": task, "backend": backend, "batch": b, "unsupported": str(e), "valid": False})
+          print(f"{backend:>16} {task:<10} B={b:<7} unsupported: {str(e)[:90]}", flush=True)
+          continue
         rows.append(row)
         # Rewritten (atomically) after every point: a run cut short keeps what it measured.
         _write_merged(path, rows, complete=False)
@@ -168,7 +174,7 @@ def main(args: argparse.Namespace) -> None:
         print(f"{backend:>16} {task:<10} B={b:<7} raw {row['raw_steps_per_s']:.3g}/s  env "
               f"{row['env_steps_per_s']:.3g}/s  env/raw cost {row['env_over_raw_cost']:.2f}  "
               f"compile {row['compile_s']['raw']:.1f}+{row['compile_s']['env']:.1f} s{flag}", flush=True)
-    print(f"wrote {_write_merged(path, rows, complete=True)}")
+    print(f"wrote {_write_merged(path, rows, complete=True)}" if rows else f"{backend}: nothing measured")
   if not args.no_rollout:   # the MuJoCo C baseline: once per call, in its own file
     rows = []
     for task in tasks:

@@ -38,6 +38,11 @@ class BackendEntry:
     return all(importlib.util.find_spec(m) is not None for m in self.requires)
 
 
+class UnsupportedTask(ValueError):
+  """A backend that cannot express part of a task (named in the message): raised by its `make`,
+  recorded as "unsupported" by parity and speed rather than measured on a changed task."""
+
+
 REGISTRY: dict[str, BackendEntry] = {}
 
 

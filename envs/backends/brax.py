@@ -5,7 +5,7 @@ into the model's joint and actuator ranges); the state is the pipeline's State, 
 qvel = state.qd, and a control step is frame_skip pipeline steps with the controls as the
 actuator input (Brax maps them through gear and ctrlrange like MuJoCo's motors).
 
-A pipeline that cannot express part of a task raises a ValueError naming the feature, the task
+A pipeline that cannot express part of a task raises `UnsupportedTask` naming the feature, the task
 and the pipeline at `envs.make`, instead of running a different task. What each supports:
 
 - brax-generalized: all nine tasks (reacher, insert, grasp; 2-4 links). It is run with an exact
@@ -40,7 +40,7 @@ import warnings
 import jax
 import mujoco
 
-from envs.backends import Physics, register_backend
+from envs.backends import Physics, UnsupportedTask, register_backend
 
 PIPELINES = ("generalized", "positional", "spring")
 
@@ -95,7 +95,7 @@ def _factory(pipeline: str):
     if problems:
       task = mj_model.names.split(b"\0", 1)[0].decode() or "this model"
       hint = " (brax-generalized supports all linkarm tasks)" if pipeline != "generalized" else ""
-      raise ValueError(f"{task}: the brax-{pipeline} backend cannot express this task's "
+      raise UnsupportedTask(f"{task}: the brax-{pipeline} backend cannot express this task's "
                        f"{'; '.join(problems)}{hint}; see envs/backends/brax.py")
     from brax.io import mjcf
     pipe = importlib.import_module(f"brax.{pipeline}.pipeline")

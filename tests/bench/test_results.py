@@ -132,3 +132,15 @@ def test_speed_points_merge_over_calls(tmp_path, monkeypatch):
   monkeypatch.setattr(results, "versions", lambda: {**real(), "mujoco": "other"})
   speed._write_merged(path, [point("reacher-4", 64, 5.0)], complete=True)
   assert [r["task"] for r in results.load_json(path, "speed")["rows"]] == ["reacher-4"]
+
+
+def test_speed_records_a_task_the_backend_cannot_express(tmp_path, capsys):
+  """brax-positional ignores joint damping: the point is recorded as unsupported, with the
+  reason, and shown so in the leaderboard's matrix, never measured on a changed task."""
+  assert main(["speed", "--backend", "brax-positional", "--tasks", "reacher-2", "--batch", "4",
+               "--no-rollout", "--out", str(tmp_path / "speed")]) in (0, None)
+  [path] = (tmp_path / "speed").glob("*/brax-positional.json")
+  [row] = results.load_json(path, "speed")["rows"]
+  assert "joint damping" in row["unsupported"] and not row["valid"]
+  board = "\n".join(leaderboard.speed_tables(leaderboard.load_speed(tmp_path)))
+  assert "| brax-positional | reacher-2 | unsupported |" in board
