@@ -117,9 +117,12 @@ def measure_training(family: str, backend: str, num_envs: int, updates: int, alg
                  "updates": updates, "compile_and_first_chunk_s": round(t1 - t0, 2),
                  "simulated_env_steps_per_s": simulated / seconds,
                  "in_episode_env_steps_per_s": in_episode / seconds,
+                 # What bounds the paper's protocol (one episode per update): updates are sequential.
+                 "seconds_per_update": seconds / updates,
                  "valid": bool(np.asarray(state.failure).sum() == 0)})
     print(f"train {name:>13} {family:<8} {backend:<12} E={num_envs:<7} "
-          f"{rows[-1]['simulated_env_steps_per_s']:.3g} env-steps/s (simulated)", flush=True)
+          f"{rows[-1]['simulated_env_steps_per_s']:.3g} env-steps/s (simulated), "
+          f"{rows[-1]['seconds_per_update']:.3g} s per update", flush=True)
   return rows
 
 
