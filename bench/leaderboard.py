@@ -38,6 +38,19 @@ def bootstrap_ci(x: np.ndarray, seed: int = 0) -> tuple[float, float]:
   return float(lo), float(hi)
 
 
+def contrast_ci(terms, seed: int = 0) -> tuple[float, float, float]:
+  """(estimate, 95% CI) of sum(coef * mean(x)) over independent samples `terms` = [(coef, x)]:
+  each sample is resampled on its own (different runs' seeds are independent)."""
+  rng = np.random.default_rng(seed)
+  est, boot = 0.0, np.zeros(BOOTSTRAP)
+  for coef, x in terms:
+    x = np.asarray(x, float)
+    est += coef * x.mean()
+    boot += coef * x[rng.integers(0, len(x), (BOOTSTRAP, len(x)))].mean(axis=1)
+  lo, hi = np.percentile(boot, [2.5, 97.5])
+  return float(est), float(lo), float(hi)
+
+
 def iqm(x: np.ndarray) -> float:
   x = np.sort(x)
   cut = len(x) // 4
@@ -101,6 +114,7 @@ def task_row(run: dict, task: str) -> dict:
       "alpha": run_alpha(run),
       "seeds": success.shape[0], "episodes": int(episodes[-1]),
       "success": float(fs.mean()), "success_ci": bootstrap_ci(fs), "success_iqm": iqm(fs),
+      "success_seeds": fs,
       "return": float(fr.mean()), "return_ci": bootstrap_ci(fr),
       "to50": episodes_to(episodes, mean_curve, 0.5), "to90": episodes_to(episodes, mean_curve, 0.9),
       "auc": float(np.trapezoid(mean_curve, episodes) / max(episodes[-1] - episodes[0], 1)) if len(episodes) > 1 else float(mean_curve[0]),

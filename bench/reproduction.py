@@ -46,6 +46,31 @@ def _verdict(ok):
   return "holds" if ok else "does not hold"
 
 
+def _tested(parts) -> tuple[str, str]:
+  """(measured, verdict) of a claim made of comparisons, each (label, terms, kind): the contrast
+  sum(coef * mean final success) over independent runs, which the claim says is > 0 (kind
+  "greater") or not below 0 (kind "not_worse", e.g. no negative transfer). A comparison is borne
+  out when its 95% bootstrap CI is on the claimed side of 0, and contradicted when it is wholly on
+  the other side; the claim holds when all are borne out, does not hold when one is contradicted,
+  and is not settled (at this seed count) otherwise."""
+  measured, states = [], []
+  for label, terms, kind in parts:
+    est, lo, hi = leaderboard.contrast_ci(terms)
+    if kind == "greater":
+      state = "borne out" if lo > 0 else "contradicted" if hi < 0 else "within noise"
+    else:
+      state = "contradicted" if hi < 0 else "borne out"
+    states.append(state)
+    measured.append(f"{label}: {est:+.2f} [{lo:+.2f}, {hi:+.2f}] ({state})")
+  if "contradicted" in states:
+    verdict = "does not hold"
+  elif all(s == "borne out" for s in states):
+    verdict = "holds"
+  else:
+    verdict = f"not settled: {states.count('within noise')} of {len(states)} comparisons within noise"
+  return "; ".join(measured), verdict
+
+
 def claims(idx, backend):
   get = lambda task, algo: idx.get((backend, task, algo))
   out = []
@@ -69,20 +94,25 @@ def claims(idx, backend):
   claim = "Reacher: A2C's success rate falls from 2 to 4 links; MT-AC's lead over A2C grows with the link count"
   rows = {n: (get(f"reacher-{n}", "a2c"), get(f"reacher-{n}", "mtac")) for n in (2, 3, 4)}
   if all(a and m for a, m in rows.values()):
-    a2c = [rows[n][0][0]["success"] for n in (2, 3, 4)]
+    s = {(n, k): rows[n][k][0]["success_seeds"] for n in (2, 3, 4) for k in (0, 1)}   # k: 0 A2C, 1 MT-AC
     lead = [rows[n][1][0]["success"] - rows[n][0][0]["success"] for n in (2, 3, 4)]
-    ok = a2c[0] > a2c[2] and lead[0] < lead[2]
+    measured, verdict = _tested([
+        ("A2C 2 links minus 4 links", [(1, s[2, 0]), (-1, s[4, 0])], "greater"),
+        ("(MT-AC - A2C) at 4 links minus at 2 links",
+         [(1, s[4, 1]), (-1, s[4, 0]), (-1, s[2, 1]), (1, s[2, 0])], "greater")])
     out.append((claim, "A2C final success (2/3/4 links): " + " / ".join(_fmt(rows[n][0][0]) for n in (2, 3, 4))
-                + "; MT-AC minus A2C: " + " / ".join(f"{x:+.2f}" for x in lead), _verdict(ok)))
+                + "; MT-AC minus A2C: " + " / ".join(f"{x:+.2f}" for x in lead) + "; " + measured, verdict))
   else:
     out.append((claim, "not measured", "-"))
   # 3. Distral on Reacher.
   claim = "Reacher: Distral_1col and Distral_2col do worse than A2C"
   trip = {n: [get(f"reacher-{n}", x) for x in ("a2c", "distral-1col", "distral-2col")] for n in (2, 3, 4)}
   if all(all(v) for v in trip.values()):
-    ok = all(v[0][0]["success"] > v[1][0]["success"] and v[0][0]["success"] > v[2][0]["success"] for v in trip.values())
+    measured, verdict = _tested([
+        (f"reacher-{n} A2C minus {name}", [(1, v[0][0]["success_seeds"]), (-1, v[k][0]["success_seeds"])], "greater")
+        for n, v in trip.items() for k, name in ((1, "1col"), (2, "2col"))])
     out.append((claim, "; ".join(f"reacher-{n}: A2C {_fmt(v[0][0])}, 1col {_fmt(v[1][0])}, 2col {_fmt(v[2][0])}"
-                                 for n, v in trip.items()), _verdict(ok)))
+                                 for n, v in trip.items()) + "; " + measured, verdict))
   else:
     out.append((claim, "not measured", "-"))
   # 4. Insert-4.
@@ -97,11 +127,14 @@ def claims(idx, backend):
   claim = "Grasp: MT-AC about equal to A2C (no negative transfer), better on 4 links; both Distral variants hurt"
   g = {n: [get(f"grasp-{n}", x) for x in ("a2c", "mtac", "distral-1col", "distral-2col")] for n in (2, 3, 4)}
   if all(all(v) for v in g.values()):
-    overlap = lambda r1, r2: r1["success_ci"][0] <= r2["success_ci"][1] and r2["success_ci"][0] <= r1["success_ci"][1]
-    ok = (all(overlap(g[n][0][0], g[n][1][0]) for n in (2, 3)) and g[4][1][0]["success"] > g[4][0][0]["success"]
-          and all(g[n][k][0]["success"] < g[n][0][0]["success"] for n in (2, 3, 4) for k in (2, 3)))
+    s = lambda n, k: g[n][k][0]["success_seeds"]   # k: 0 A2C, 1 MT-AC, 2 Distral_1col, 3 Distral_2col
+    measured, verdict = _tested(
+        [(f"grasp-{n} MT-AC minus A2C", [(1, s(n, 1)), (-1, s(n, 0))], "not_worse") for n in (2, 3)]
+        + [("grasp-4 MT-AC minus A2C", [(1, s(4, 1)), (-1, s(4, 0))], "greater")]
+        + [(f"grasp-{n} A2C minus {name}", [(1, s(n, 0)), (-1, s(n, k))], "greater")
+           for n in (2, 3, 4) for k, name in ((2, "1col"), (3, "2col"))])
     out.append((claim, "; ".join(f"grasp-{n}: A2C {_fmt(v[0][0])}, MT-AC {_fmt(v[1][0])}, 1col {_fmt(v[2][0])}, "
-                                 f"2col {_fmt(v[3][0])}" for n, v in g.items()), _verdict(ok)))
+                                 f"2col {_fmt(v[3][0])}" for n, v in g.items()) + "; " + measured, verdict))
   else:
     out.append((claim, "not measured", "-"))
   return out
@@ -134,7 +167,9 @@ def control(runs, idx, backend) -> list[str]:
     for task in twin["tasks"]:
       a2c = idx.get((backend, task, "a2c"))
       if a2c and a2c[1]["config"].get("num_envs", 1) == twin["config"].get("num_envs", 1):
-        cells.append(f"{task}: A2C {_fmt(a2c[0])}, MT-AC alpha 0 {_fmt(leaderboard.task_row(twin, task))}")
+        row = leaderboard.task_row(twin, task)
+        cells.append(f"{task}: A2C ({a2c[0]['seeds']} seeds) {_fmt(a2c[0])}, MT-AC alpha 0 ({row['seeds']} seeds) "
+                     f"{_fmt(row)}")
     if cells:
       lines += ["", "Control, the same algorithm run twice (A2C; MT-AC at alpha 0, whose actors get exactly "
                 "A2C's gradients): " + "; ".join(cells) + ". A gap between these is chance alone, the "
@@ -147,7 +182,9 @@ def render(runs) -> str:
   lines = ["# Reproduction report", "",
            "Generated by `python -m bench leaderboard` from the full runs under `results/runs/`; do not edit.",
            "Success rates are final success (mean of the last 10% of each seed's curve) with 95% bootstrap "
-           "CIs over seeds; verdicts compare means. Where the protocol differs from the paper's (episodes "
+           "CIs over seeds. A claim made of comparisons holds when the 95% bootstrap CI of every "
+           "difference it states lies on its side of 0, does not hold when one lies wholly on the other "
+           "side, and is not settled otherwise; claims about levels compare means. Where the protocol differs from the paper's (episodes "
            "per update, seeds, the CPU), the row's runs say so in LEADERBOARD.md.", "",
            "## Deviations from the paper", ""] + [f"- {d}" for d in DEVIATIONS] + [""]
   backends = sorted({k[0] for k in idx})

@@ -144,3 +144,20 @@ def test_speed_records_a_task_the_backend_cannot_express(tmp_path, capsys):
   assert "joint damping" in row["unsupported"] and not row["valid"]
   board = "\n".join(leaderboard.speed_tables(leaderboard.load_speed(tmp_path)))
   assert "| brax-positional | reacher-2 | unsupported |" in board
+
+
+def test_claim_verdicts_follow_the_confidence_interval_of_each_difference():
+  from bench import reproduction
+  est, lo, hi = leaderboard.contrast_ci([(1, [0.9, 0.9, 0.9]), (-1, [0.4, 0.4, 0.4])])
+  assert (est, lo, hi) == pytest.approx((0.5, 0.5, 0.5))
+  # A difference of differences, as in "MT-AC's lead grows with the link count".
+  est, _, _ = leaderboard.contrast_ci([(1, [0.8]), (-1, [0.2]), (-1, [0.5]), (1, [0.4])])
+  assert est == pytest.approx(0.5)
+  apart, noisy = [0.9, 0.8, 0.85, 0.9], [0.0, 1.0, 0.0, 1.0]
+  low = [0.1, 0.2, 0.15, 0.1]
+  assert reproduction._tested([("x", [(1, apart), (-1, low)], "greater")])[1] == "holds"
+  assert reproduction._tested([("x", [(1, low), (-1, apart)], "greater")])[1] == "does not hold"
+  assert reproduction._tested([("x", [(1, noisy), (-1, [0.45] * 4)], "greater")])[1].startswith("not settled")
+  # "no negative transfer": equal or better holds, significantly worse does not.
+  assert reproduction._tested([("x", [(1, noisy), (-1, [0.5] * 4)], "not_worse")])[1] == "holds"
+  assert reproduction._tested([("x", [(1, low), (-1, apart)], "not_worse")])[1] == "does not hold"
