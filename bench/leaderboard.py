@@ -115,6 +115,9 @@ def task_row(run: dict, task: str) -> dict:
       "seeds": success.shape[0], "episodes": int(episodes[-1]),
       "success": float(fs.mean()), "success_ci": bootstrap_ci(fs), "success_iqm": iqm(fs),
       "success_seeds": fs,
+      # Per seed: mean success over the run (area under the success curve / episodes), how fast it learns.
+      "auc_seeds": (np.trapezoid(success, episodes, axis=1) / max(episodes[-1] - episodes[0], 1)
+                    if len(episodes) > 1 else success[:, 0]),
       "return": float(fr.mean()), "return_ci": bootstrap_ci(fr),
       "to50": episodes_to(episodes, mean_curve, 0.5), "to90": episodes_to(episodes, mean_curve, 0.9),
       "auc": float(np.trapezoid(mean_curve, episodes) / max(episodes[-1] - episodes[0], 1)) if len(episodes) > 1 else float(mean_curve[0]),

@@ -74,6 +74,18 @@ def _tested(parts) -> tuple[str, str]:
 def claims(idx, backend):
   get = lambda task, algo: idx.get((backend, task, algo))
   out = []
+  # 0. The paper's headline on Reacher (its Fig. 5 text): faster learning than every baseline.
+  claim = ("Reacher: MT-AC learns faster than A2C, Distral_1col and Distral_2col on all three tasks "
+           "(area under the success curve)")
+  base = ("a2c", "distral-1col", "distral-2col")
+  runs = {n: [get(f"reacher-{n}", x) for x in ("mtac",) + base] for n in (2, 3, 4)}
+  if all(all(v) for v in runs.values()):
+    measured, verdict = _tested([
+        (f"reacher-{n} MT-AC minus {name}", [(1, v[0][0]["auc_seeds"]), (-1, v[k][0]["auc_seeds"])], "greater")
+        for n, v in runs.items() for k, name in enumerate(("A2C", "Distral_1col", "Distral_2col"), 1)])
+    out.append((claim, measured, verdict))
+  else:
+    out.append((claim, "not measured", "-"))
   # 1. Reacher-2 speed of learning.
   m, d2, a, d1 = (get("reacher-2", x) for x in ("mtac", "distral-2col", "a2c", "distral-1col"))
   claim = ("Reacher-2: MT-AC reaches in about 500 episodes the success rate Distral_2col reaches in "

@@ -161,3 +161,14 @@ def test_claim_verdicts_follow_the_confidence_interval_of_each_difference():
   # "no negative transfer": equal or better holds, significantly worse does not.
   assert reproduction._tested([("x", [(1, noisy), (-1, [0.5] * 4)], "not_worse")])[1] == "holds"
   assert reproduction._tested([("x", [(1, low), (-1, apart)], "not_worse")])[1] == "does not hold"
+
+
+def test_report_judges_the_reacher_headline_from_all_four_algorithms(tmp_path):
+  for algo, level in (("mtac", 0.9), ("a2c", 0.4), ("distral-1col", 0.3), ("distral-2col", 0.35)):
+    results.write_json(tmp_path / "runs" / f"{algo}.json", "run", fake_run(algo, level=level))
+  assert main(["leaderboard", "--results", str(tmp_path)]) == 0
+  report = (tmp_path / "REPRODUCTION.md").read_text()
+  [line] = [l for l in report.splitlines() if l.startswith("| Reacher: MT-AC learns faster")]
+  assert line.endswith("| holds |") and line.count("(borne out)") == 9, line
+  [line] = [l for l in report.splitlines() if l.startswith("| Reacher: Distral_1col and Distral_2col do worse")]
+  assert line.endswith("| holds |"), line
