@@ -164,7 +164,7 @@ def test_claim_verdicts_follow_the_confidence_interval_of_each_difference():
 
 
 def test_report_judges_the_reacher_headline_from_all_four_algorithms(tmp_path):
-  for algo, level in (("mtac", 0.9), ("a2c", 0.4), ("distral-1col", 0.3), ("distral-2col", 0.35)):
+  for algo, level in (("mtac", 0.9), ("a2c", 0.6), ("distral-1col", 0.2), ("distral-2col", 0.25)):
     results.write_json(tmp_path / "runs" / f"{algo}.json", "run", fake_run(algo, level=level))
   assert main(["leaderboard", "--results", str(tmp_path)]) == 0
   report = (tmp_path / "REPRODUCTION.md").read_text()
