@@ -166,17 +166,19 @@ def training_tables(rows: list[dict]) -> list[str]:
 
 def alpha_tables(rows: list[dict]) -> list[str]:
   """MT-AC's final success per alpha (Eq. 9's transfer weight), where more than one was run with
-  the same backend, budget and episodes per update."""
+  the same backend, budget, episodes per update and number of seeds (one table each: a cell never
+  mixes runs of different seed counts)."""
   groups = defaultdict(dict)
   for r in rows:
     if r["algo"].startswith("mtac"):
-      groups[(r["family"], r["backend"], r["episodes"], r["per_update"])].setdefault(r["task"], {})[r["alpha"]] = r
+      key = (r["family"], r["backend"], r["episodes"], r["per_update"], -r["seeds"])
+      groups[key].setdefault(r["task"], {})[r["alpha"]] = r
   out = []
-  for (family, backend, episodes, per_update), by_task in sorted(groups.items()):
+  for (family, backend, episodes, per_update, seeds), by_task in sorted(groups.items()):
     alphas = sorted({a for t in by_task.values() for a in t})
     if len(alphas) < 2:
       continue
-    out += [f"### {family} on {backend} ({episodes} episodes, {per_update} per update)", "",
+    out += [f"### {family} on {backend} ({episodes} episodes, {per_update} per update, {-seeds} seeds)", "",
             "| task | " + " | ".join(f"alpha {a:g}" for a in alphas) + " |", "|---|" + "---|" * len(alphas)]
     for task, by_alpha in sorted(by_task.items()):
       cells = [_ci(by_alpha[a]["success"], by_alpha[a]["success_ci"]) if a in by_alpha else "-" for a in alphas]
@@ -189,7 +191,7 @@ def ranking_tables(rows: list[dict]) -> list[str]:
   """Does the ranking of the paper's algorithms (alpha 0.5) hold across backends? Per task, the
   algorithms ordered by final success on each backend that ran all of them with one protocol."""
   groups = defaultdict(lambda: defaultdict(dict))
-  for r in rows:
+  for r in sorted(rows, key=lambda r: -r["seeds"]):   # of several runs, the one with the most seeds
     if r["alpha"] == PAPER_ALPHA or not r["algo"].startswith("mtac"):
       groups[(r["task"], r["episodes"], r["per_update"])][r["backend"]].setdefault(r["algo"], r["success"])
   out = []

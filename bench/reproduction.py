@@ -178,7 +178,8 @@ def control(runs, idx, backend) -> list[str]:
     cells = []
     for task in twin["tasks"]:
       a2c = idx.get((backend, task, "a2c"))
-      if a2c and a2c[1]["config"].get("num_envs", 1) == twin["config"].get("num_envs", 1):
+      same_protocol = all(a2c and a2c[1]["config"].get(k, 1) == twin["config"].get(k, 1) for k in ("num_envs", "seeds"))
+      if same_protocol:
         row = leaderboard.task_row(twin, task)
         cells.append(f"{task}: A2C ({a2c[0]['seeds']} seeds) {_fmt(a2c[0])}, MT-AC alpha 0 ({row['seeds']} seeds) "
                      f"{_fmt(row)}")
