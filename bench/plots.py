@@ -51,7 +51,7 @@ def _by_links(tasks) -> list[str]:
 def _success_row(lines, title: str, path: Path) -> Path:
   """One panel per task of success-rate curves; lines = [(run, label, colour)]."""
   tasks = _by_links({t for r, _, _ in lines for t in r["tasks"]})
-  fig, axes = plt.subplots(1, len(tasks), figsize=(4.2 * len(tasks), 3.4), squeeze=False)
+  fig, axes = plt.subplots(1, len(tasks), figsize=(4.2 * len(tasks), 3.8), squeeze=False)
   for r, label, colour in lines:
     for j, task in enumerate(tasks):
       c = r["curves"][task]
@@ -60,7 +60,9 @@ def _success_row(lines, title: str, path: Path) -> Path:
       axes[0, j].set_xlabel("episodes")
   axes[0, 0].set_ylabel("success rate")
   axes[0, 0].legend(fontsize=8)
-  fig.suptitle(title)
+  seeds = sorted({len(r["curves"][r["tasks"][0]]["success"]) for r, _, _ in lines})
+  fig.suptitle(f"{title}, {'/'.join(map(str, seeds))} seeds, mean and 95% band")
+  fig.tight_layout(rect=(0, 0, 1, 0.93))   # room for the title above the panels' own
   return _save(fig, path)
 
 
@@ -178,9 +180,21 @@ def add_parser(sub):
   p.set_defaults(run=main)
 
 
+def most_seeded(runs: list[dict]) -> list[dict]:
+  """Of runs that differ only in their seed count, the one with the most seeds: a figure draws one
+  band per algorithm, from the best evidence (the leaderboard lists every run)."""
+  best = {}
+  for r in runs:
+    key = (r["algo"], leaderboard.run_alpha(r), r.get("family"), tuple(r["tasks"]), r["backend"],
+           _per_update(r), r["reduced"], r["episodes_per_task"])
+    if key not in best or len(r["curves"][r["tasks"][0]]["success"]) > len(best[key]["curves"][r["tasks"][0]]["success"]):
+      best[key] = r
+  return sorted(best.values(), key=lambda r: r["run_id"])
+
+
 def main(args: argparse.Namespace) -> None:
   root = Path(args.results)
-  runs = leaderboard.load_runs(root)
+  runs = most_seeded(leaderboard.load_runs(root))
   out = root / "plots"
   paths = (family_curves(runs, out) + alpha_sweep(runs, out) + backend_comparison(runs, out)
            + speed(leaderboard.load_speed(root), out))

@@ -172,3 +172,11 @@ def test_report_judges_the_reacher_headline_from_all_four_algorithms(tmp_path):
   assert line.endswith("| holds |") and line.count("(borne out)") == 9, line
   [line] = [l for l in report.splitlines() if l.startswith("| Reacher: Distral_1col and Distral_2col do worse")]
   assert line.endswith("| holds |"), line
+
+
+def test_plots_draw_the_most_seeded_of_otherwise_equal_runs():
+  from bench import plots
+  few, many = fake_run("mtac", seeds=4), {**fake_run("mtac", seeds=8), "run_id": "mtac_y"}
+  other_alpha = {**fake_run("mtac", seeds=2, config={"alpha": 0.0}), "run_id": "mtac_z"}
+  kept = plots.most_seeded([few, many, other_alpha])
+  assert sorted(r["run_id"] for r in kept) == ["mtac_y", "mtac_z"]
