@@ -30,12 +30,8 @@ def load_speed(root: Path) -> list[dict]:
 
 
 def bootstrap_ci(x: np.ndarray, seed: int = 0) -> tuple[float, float]:
-  if len(x) < 2:
-    return float(x.mean()), float(x.mean())
-  rng = np.random.default_rng(seed)
-  means = x[rng.integers(0, len(x), (BOOTSTRAP, len(x)))].mean(axis=1)
-  lo, hi = np.percentile(means, [2.5, 97.5])
-  return float(lo), float(hi)
+  """95% bootstrap CI of the mean over seeds (one seed: the value itself)."""
+  return contrast_ci([(1, x)], seed)[1:]
 
 
 def contrast_ci(terms, seed: int = 0) -> tuple[float, float, float]:
@@ -69,6 +65,14 @@ def smooth(curve: np.ndarray) -> np.ndarray:
   k = max(1, curve.shape[-1] // 20)
   c = np.cumsum(np.pad(curve, [(0, 0)] * (curve.ndim - 1) + [(k, 0)], mode="edge"), axis=-1)
   return (c[..., k:] - c[..., :-k]) / k
+
+
+def area_under(curve: np.ndarray, episodes: np.ndarray) -> np.ndarray:
+  """Mean of `curve` over the run (trapezoidal area / the episodes spanned), along its last axis;
+  a one-point curve is its value."""
+  if len(episodes) < 2:
+    return curve[..., 0]
+  return np.trapezoid(curve, episodes, axis=-1) / max(episodes[-1] - episodes[0], 1)
 
 
 def episodes_to(episodes: np.ndarray, mean_success: np.ndarray, level: float):
@@ -116,11 +120,10 @@ def task_row(run: dict, task: str) -> dict:
       "success": float(fs.mean()), "success_ci": bootstrap_ci(fs), "success_iqm": iqm(fs),
       "success_seeds": fs,
       # Per seed: mean success over the run (area under the success curve / episodes), how fast it learns.
-      "auc_seeds": (np.trapezoid(success, episodes, axis=1) / max(episodes[-1] - episodes[0], 1)
-                    if len(episodes) > 1 else success[:, 0]),
+      "auc_seeds": area_under(success, episodes),
       "return": float(fr.mean()), "return_ci": bootstrap_ci(fr),
       "to50": episodes_to(episodes, mean_curve, 0.5), "to90": episodes_to(episodes, mean_curve, 0.9),
-      "auc": float(np.trapezoid(mean_curve, episodes) / max(episodes[-1] - episodes[0], 1)) if len(episodes) > 1 else float(mean_curve[0]),
+      "auc": float(area_under(mean_curve, episodes)),
       "device": run["device"], "nonfinite": len(run.get("nonfinite", [])),
       "per_update": run["config"].get("num_envs", 1),
       "versions": f"jax {run['versions'].get('jax', '?')}, mujoco {run['versions'].get('mujoco', '?')}",

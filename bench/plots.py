@@ -60,10 +60,14 @@ def _success_row(lines, title: str, path: Path) -> Path:
       axes[0, j].set_xlabel("episodes")
   axes[0, 0].set_ylabel("success rate")
   axes[0, 0].legend(fontsize=8)
-  seeds = sorted({len(r["curves"][r["tasks"][0]]["success"]) for r, _, _ in lines})
+  seeds = sorted({_seed_count(r) for r, _, _ in lines})
   fig.suptitle(f"{title}, {'/'.join(map(str, seeds))} seeds, mean and 95% band")
   fig.tight_layout(rect=(0, 0, 1, 0.93))   # room for the title above the panels' own
   return _save(fig, path)
+
+
+def _seed_count(run: dict) -> int:
+  return len(run["curves"][run["tasks"][0]]["success"])
 
 
 def _per_update(run: dict) -> int:
@@ -97,9 +101,8 @@ def family_curves(runs: list[dict], out: Path) -> list[Path]:
           axes[row, j].set_ylabel(label)
         axes[row, j].set_xlabel("episodes")
         axes[row, j].grid(alpha=0.3)
-    seeds = group[0]["curves"][tasks[0]]["success"]
     axes[0, 0].legend(fontsize=8)
-    fig.suptitle(f"{family} on {backend}, {len(seeds)} seeds, {per_update} episode(s) per update, "
+    fig.suptitle(f"{family} on {backend}, {_seed_count(group[0])} seeds, {per_update} episode(s) per update, "
                  "mean and 95% band" + (" (REDUCED --quick run)" if reduced else ""))
     paths.append(_save(fig, out / f"curves_{family}_{backend}{_suffix(per_update)}{'_quick' if reduced else ''}.png"))
   return paths
@@ -187,7 +190,7 @@ def most_seeded(runs: list[dict]) -> list[dict]:
   for r in runs:
     key = (r["algo"], leaderboard.run_alpha(r), r.get("family"), tuple(r["tasks"]), r["backend"],
            _per_update(r), r["reduced"], r["episodes_per_task"])
-    if key not in best or len(r["curves"][r["tasks"][0]]["success"]) > len(best[key]["curves"][r["tasks"][0]]["success"]):
+    if key not in best or _seed_count(r) > _seed_count(best[key]):
       best[key] = r
   return sorted(best.values(), key=lambda r: r["run_id"])
 

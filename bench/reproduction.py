@@ -48,7 +48,8 @@ def _verdict(ok):
 
 def _tested(parts) -> tuple[str, str]:
   """(measured, verdict) of a claim made of comparisons, each (label, terms, kind): the contrast
-  sum(coef * mean final success) over independent runs, which the claim says is > 0 (kind
+  sum(coef * mean of a per-seed score: final success, or area under the success curve) over
+  independent runs, which the claim says is > 0 (kind
   "greater") or not below 0 (kind "not_worse", e.g. no negative transfer). A comparison is borne
   out when its 95% bootstrap CI is on the claimed side of 0, and contradicted when it is wholly on
   the other side; the claim holds when all are borne out, does not hold when one is contradicted,
