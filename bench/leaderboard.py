@@ -263,8 +263,11 @@ def speed_matrix(physics) -> list[str]:
           "-" if r is None else "unsupported" if "unsupported" in r else
           f"{r['env_steps_per_s']:.3g}" if r["valid"] else "NaN/Inf" for r in vals) + " |")
     out.append("")
-    why = sorted({(r["backend"], r["task"], r["unsupported"]) for r in rows if "unsupported" in r})
-    out += [f"- {backend} on {task}: unsupported ({reason})" for backend, task, reason in why]
+    why = {}   # one line per backend: the reasons differ across tasks only in the joints they name
+    for r in sorted((r for r in rows if "unsupported" in r), key=lambda r: r["task"]):
+      why.setdefault(r["backend"], {}).setdefault(r["task"], r["unsupported"])
+    out += [f"- {backend} is unsupported on {', '.join(reasons)}: {next(iter(reasons.values()))}"
+            for backend, reasons in sorted(why.items())]
     out += [""] if why else []
   return out
 
