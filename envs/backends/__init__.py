@@ -1,7 +1,7 @@
 """Physics backends behind one small protocol.
 
 A backend is one file here (envs/__init__.py imports them all: nothing else to edit) that registers a factory `make(mj_model, frame_skip) -> Physics` of one world's functions; the env is
-vmapped over worlds, so a backend that sizes buffers by the number of worlds (warp, mujoco-warp)
+vmapped over worlds, so a backend that sizes buffers by the number of worlds (warp, mjx-warp)
 reads it from the traced batch in a custom batching rule.
 `Physics.step` advances one control step (frame_skip physics steps) with the controls held; the
 env reads only qpos and qvel back, so observation, reward and success are computed by the same

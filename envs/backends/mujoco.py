@@ -25,6 +25,10 @@ class HostState:
   qacc_warmstart: jax.Array   # carried so that the solver warm-starts as in one long mj_step run
 
 
+_DIVERGED = (mujoco.mjtWarning.mjWARN_BADQPOS, mujoco.mjtWarning.mjWARN_BADQVEL,
+             mujoco.mjtWarning.mjWARN_BADQACC, mujoco.mjtWarning.mjWARN_BADCTRL)
+
+
 @register_backend("mujoco", requires=("mujoco",), description="MuJoCo C on the host (reference)")
 def make(mj_model, frame_skip: int) -> Physics:
   # XLA may run the callbacks of several devices (a sharded run) at once: one MjData, used by
@@ -44,6 +48,10 @@ def make(mj_model, frame_skip: int) -> Physics:
         data.qpos[:], data.qvel[:], data.qacc_warmstart[:], data.ctrl[:] = qpos[i], qvel[i], warm[i], ctrl[i]
         mujoco.mj_step(mj_model, data, nstep=frame_skip)
         out[i] = np.concatenate([data.qpos, data.qvel, data.qacc_warmstart])
+        # MuJoCo C answers a diverging state or a bad control by resetting (to qpos0) or zeroing,
+        # with a warning; report it as NaN, as the other backends' physics would show it.
+        if any(data.warning[w].number for w in _DIVERGED):
+          out[i, :nq + nv] = np.nan
     return out.reshape(batch + (nq + 2 * nv,))
 
   def init(qpos, qvel):

@@ -1,10 +1,18 @@
-"""MJX with its Warp implementation (impl="warp"): MuJoCo Warp's kernels behind MJX's JAX FFI.
+"""`warp`: MuJoCo Warp itself (the `mujoco_warp` package), driven from JAX through `warp.jax_callable`.
 
-jit and vmap work, nested vmaps too (the trainer vmaps over envs and over seeds); grad does
-not (no autodiff through the Warp path). Without a GPU, Warp runs its kernels on its CPU device;
-the first call compiles them (about 20 s per task here, cached under ~/.cache/warp).
+Of the two routes from JAX to MuJoCo Warp, this one was the faster at every point measured on an
+H100 (results/speed/nvidia-h100-80gb-hbm3/: 4.7e7 env steps/s against 3.9e7 on reacher-2 at
+B = 131072), so it is `warp`; the other, MJX's FFI, is `mjx-warp` (envs/backends/mjx_warp.py).
+The Warp Data lives on the Warp side, one per batch size, and each control step only copies qpos,
+qvel, qacc_warmstart and ctrl in and qpos, qvel, qacc_warmstart out around frame_skip
+`mujoco_warp.step` calls. On a CUDA device the whole call (copies and steps) is captured by Warp as
+one CUDA graph (`JaxCallableGraphMode.WARP`, replayed while XLA keeps the same buffers, re-captured
+when it moves them); on Warp's CPU device there are no graphs and the kernels run directly.
+jit and vmap work, nested vmaps too (the trainer vmaps over envs and over seeds); grad does not.
+The first call compiles MuJoCo Warp's kernels (about 50 s on a 2-core CPU, cached under
+~/.cache/warp).
 
-Buffers. MJX's Warp Data holds one contact buffer shared by all worlds (`naconmax` contacts in
+Buffers. A Warp Data holds one contact buffer shared by all worlds (`naconmax` contacts in
 total) and a constraint buffer per world (`njmax` rows). Sizing them from a batch-size hint given
 at construction would be fragile: a program that vmaps more worlds than the hint (bench parity
 vmaps four rollouts over one env) would share one world's contact buffer among them. So the carried state is
@@ -19,7 +27,7 @@ qpos/qvel are set to NaN, so that the env's `nonfinite` metric and parity's `non
 report it instead of contacts being dropped silently.
 
 The state is a plain pytree of per-world arrays, so `jnp.where` resets over it work as for any
-other backend (no `Data.where` needed).
+other backend.
 """
 
 from __future__ import annotations
@@ -30,9 +38,9 @@ import flax.struct
 import jax
 import jax.numpy as jnp
 import mujoco
-import numpy as np
 
 from envs.backends import Physics, register_backend
+
 
 # Most contacts MuJoCo Warp's narrowphase writes for one geom pair, by (sorted) geom types; the
 # return widths of its primitive collision functions (collision_primitive_core.py). Pairs not
@@ -131,55 +139,85 @@ def fold_worlds(worlds_step):
   return single
 
 
-@register_backend("warp", requires=("mujoco.mjx", "warp"), description="MJX, impl=warp (JAX FFI)")
+
+@functools.lru_cache(maxsize=None)
+def _nan_on_overflow_kernel():
+  import warp as wp
+
+  @wp.kernel
+  def nan_on_overflow(overflow: wp.array[int], mask: int, qpos: wp.array2d[float],
+                      qvel: wp.array2d[float]):
+    world, i = wp.tid()
+    if (overflow[world] & mask) != 0:
+      if i < qpos.shape[1]:
+        qpos[world, i] = wp.nan
+      if i < qvel.shape[1]:
+        qvel[world, i] = wp.nan
+
+  return nan_on_overflow
+
+
+@register_backend("warp", requires=("mujoco_warp", "warp"),
+                  description="mujoco_warp via warp.jax_callable (CUDA graph on GPU)")
 def make(mj_model, frame_skip: int) -> Physics:
-  import warp
-  from mujoco import mjx
+  import mujoco_warp as mjw
+  import warp as wp
+  wp.config.quiet = True   # no line per kernel module loaded
 
-  warp.config.quiet = True   # no line per kernel module loaded
-
-  model = mjx.put_model(mj_model, impl="warp")
+  gpu = jax.default_backend() == "gpu"
+  device = wp.get_device("cuda:0" if gpu else "cpu")
+  with wp.ScopedDevice(device):
+    model = mjw.put_model(mj_model)
   contacts_per_world, njmax = buffer_sizes(mj_model)
+  nq, nv, nu = mj_model.nq, mj_model.nv, mj_model.nu
+  kernel = _nan_on_overflow_kernel()
+  datas = {}
 
-  @functools.lru_cache(maxsize=None)
-  def blank(worlds: int):
-    # One world's Data (MJX broadcasts the per-world fields under vmap) with a contact buffer
-    # for `worlds` worlds. Built at trace time, but eagerly (make_data's device_put would
-    # otherwise be staged into, and leak from, the trace being built); it becomes a constant.
-    with jax.ensure_compile_time_eval():
-      return mjx.make_data(mj_model, impl="warp", naconmax=max(1, contacts_per_world * worlds),
-                           njmax=njmax)
+  def data_for(worlds: int):
+    if worlds not in datas:
+      with wp.ScopedDevice(device):
+        datas[worlds] = mjw.make_data(mj_model, nworld=worlds, naconmax=max(1, contacts_per_world * worlds),
+                                      njmax=njmax)
+      wp.synchronize_device(device)   # made on Warp's stream; the captured graph runs on XLA's
+    return datas[worlds]
+
+  def warp_step(qpos: wp.array2d[float], qvel: wp.array2d[float], warm: wp.array2d[float],
+                ctrl: wp.array2d[float], qpos_out: wp.array2d[float], qvel_out: wp.array2d[float],
+                warm_out: wp.array2d[float]):
+    d = data_for(qpos.shape[0])   # made at trace time (below): never allocated inside a capture
+    wp.copy(d.qpos, qpos)
+    wp.copy(d.qvel, qvel)
+    wp.copy(d.qacc_warmstart, warm)
+    wp.copy(d.ctrl, ctrl)
+    d.overflow.zero_()
+    for _ in range(frame_skip):
+      mjw.step(model, d)
+    wp.copy(qpos_out, d.qpos)
+    wp.copy(qvel_out, d.qvel)
+    wp.copy(warm_out, d.qacc_warmstart)
+    wp.launch(kernel, dim=(qpos.shape[0], max(nq, nv)),
+              inputs=[d.overflow, int(_BUFFER_OVERFLOW), qpos_out, qvel_out])
+
+  call = wp.jax_callable(warp_step, num_outputs=3,
+                         graph_mode=wp.JaxCallableGraphMode.WARP if gpu else wp.JaxCallableGraphMode.NONE)
 
   def worlds_step(qpos, qvel, warm, ctrl):
-    """One control step of N worlds; every argument has a leading axis of N (static)."""
-    data = blank(qpos.shape[0])
-
-    def one(q, v, w, c):
-      d = data.replace(qpos=q, qvel=v, qacc_warmstart=w, ctrl=c)
-
-      def substep(_, carry):
-        d, overflow = carry
-        d = mjx.step(model, d)
-        return d, overflow | d._impl.overflow   # pylint: disable=protected-access
-      d, overflow = jax.lax.fori_loop(0, frame_skip, substep, (d, jnp.zeros((), jnp.int32)))
-      bad = (overflow & _BUFFER_OVERFLOW) != 0
-      return (jnp.where(bad, jnp.nan, d.qpos), jnp.where(bad, jnp.nan, d.qvel), d.qacc_warmstart)
-
-    return jax.vmap(one)(qpos, qvel, warm, ctrl)
+    n = qpos.shape[0]
+    data_for(n)
+    return call(qpos, qvel, warm, ctrl.astype(jnp.float32),
+                output_dims={"qpos_out": (n, nq), "qvel_out": (n, nv), "warm_out": (n, nv)})
 
   single = fold_worlds(worlds_step)
 
   def init(qpos, qvel):
     return WarpState(qpos, qvel, jnp.zeros_like(qvel))
 
-  # jit'd once per env, so that every program stepping this env reuses one traced jaxpr.
   @jax.jit
   def step(state, ctrl):
-    for name, x, n in (("qpos", state.qpos, mj_model.nq), ("ctrl", ctrl, mj_model.nu)):
+    for name, x, n in (("qpos", state.qpos, nq), ("ctrl", ctrl, nu)):
       if x.shape != (n,):
         raise ValueError(f"warp backend: step takes one world ({name} of shape ({n},), got "
                          f"{x.shape}); vmap it for batches")
-    qpos, qvel, warm = single(state.qpos, state.qvel, state.qacc_warmstart, ctrl)
-    return WarpState(qpos, qvel, warm)
+    return WarpState(*single(state.qpos, state.qvel, state.qacc_warmstart, ctrl))
 
   return Physics(init, step, qpos=lambda s: s.qpos, qvel=lambda s: s.qvel)

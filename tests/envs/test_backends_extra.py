@@ -1,15 +1,15 @@
-"""The warp, mujoco-warp and Brax backends: jit, nested vmap, parity against MuJoCo C, refusals.
+"""The warp, mjx-warp and Brax backends: jit, nested vmap, parity against MuJoCo C, refusals.
 
 Runtime: compiling dominates (MJX's Warp path about 5-15 s per task program once Warp's kernels
 are cached under ~/.cache/warp, 40-50 s more on a cold cache for each of MJX's and mujoco_warp's
-kernel sets; Brax generalized about 10-25 s per task; mujoco-warp's programs are one custom call
+kernel sets; Brax generalized about 10-25 s per task; warp's (mujoco_warp's) programs are one custom call
 each and compile in seconds), so parity runs on reacher-2, insert-2 and grasp-2 only (one task per
 family, the 2-link arm whose insert opening is tightest), not all nine: about 2 minutes on 2 CPU
-cores. All nine were checked by hand with `python -m bench parity`: warp and mujoco-warp max error
+cores. All nine were checked by hand with `python -m bench parity`: warp and mjx-warp max error
 <= 3.5e-6 on each; brax-generalized <= 2.4e-6 (reacher), 0.12 (insert), 0.08 (grasp).
 
 Tolerances (max |qpos - qpos_ref| over parity's four 150-step rollouts, rad or m):
-- warp and mujoco-warp: the numbers of MJX impl=jax against MuJoCo C (tests/envs/test_parity.py),
+- warp and mjx-warp: the numbers of MJX impl=jax against MuJoCo C (tests/envs/test_parity.py),
   for the same reasons: float32 against float64, and with contacts the same soft-contact model and
   Newton solver with a fixed iteration budget and float32 collision routines. Measured <= 3.5e-6
   on all nine tasks, so 1e-4 / 1e-3 leave a 30x / 300x margin and a modelling difference (>1e-2)
@@ -73,16 +73,16 @@ def check_parity(task, backend, tolerance, early_tolerance=None):
     assert row["error_at"]["10"] < early_tolerance, row
 
 
-# --- warp, mujoco-warp -------------------------------------------------------------------------
+# --- warp, mjx-warp ----------------------------------------------------------------------------
 
 WARP_TOLERANCE = {"reacher": 1e-4, "insert": 1e-3, "grasp": 1e-3}
-WARP_PARITY = [(b, t) for b in ("warp", "mujoco-warp") for t in TASKS]
+WARP_PARITY = [(b, t) for b in ("warp", "mjx-warp") for t in TASKS]
 
 
 def warp_module(backend):
   import importlib
   return importlib.import_module({"warp": "envs.backends.warp",
-                                  "mujoco-warp": "envs.backends.mujoco_warp"}[backend])
+                                  "mjx-warp": "envs.backends.mjx_warp"}[backend])
 
 
 @pytest.mark.parametrize("backend,task", [pytest.param(b, t, marks=needs(b)) for b, t in WARP_PARITY])
@@ -90,7 +90,7 @@ def test_warp_matches_mujoco(backend, task):
   check_parity(task, backend, WARP_TOLERANCE[task.split("-")[0]])
 
 
-@pytest.mark.parametrize("backend", [pytest.param(b, marks=needs(b)) for b in ("warp", "mujoco-warp")])
+@pytest.mark.parametrize("backend", [pytest.param(b, marks=needs(b)) for b in ("warp", "mjx-warp")])
 def test_warp_nested_vmap_with_contacts(backend):
   """Nested vmaps fold into one batch whose contact buffer holds all four worlds: the sweeps
   into the wall must come out as in MuJoCo C, with no overflow (which would be NaN)."""
@@ -99,7 +99,7 @@ def test_warp_nested_vmap_with_contacts(backend):
   assert np.abs(q - reference("insert-2")).max() < WARP_TOLERANCE["insert"]
 
 
-@pytest.mark.parametrize("backend", [pytest.param(b, marks=needs(b)) for b in ("warp", "mujoco-warp")])
+@pytest.mark.parametrize("backend", [pytest.param(b, marks=needs(b)) for b in ("warp", "mjx-warp")])
 def test_warp_single_world_jit(backend):
   env = envs.make("reacher-2", backend=backend)
   qpos, qvel, keys, actions = parity.scenario_batch(env, 20, seed=0)
@@ -108,7 +108,7 @@ def test_warp_single_world_jit(backend):
   assert np.abs(q - reference("reacher-2")[0, :20]).max() < WARP_TOLERANCE["reacher"]
 
 
-@pytest.mark.parametrize("backend", [pytest.param(b, marks=needs(b)) for b in ("warp", "mujoco-warp")])
+@pytest.mark.parametrize("backend", [pytest.param(b, marks=needs(b)) for b in ("warp", "mjx-warp")])
 def test_warp_buffer_overflow_is_nan(backend, monkeypatch):
   """With a contact buffer made too small on purpose, worlds go NaN (not silently contact-free);
   with the derived bound, the same steps stay finite."""
