@@ -46,4 +46,5 @@ def shared_advantage(own, shared, alpha: float):
 
 
 def masked_mean(x, mask):
-  return (x * mask).sum() / jnp.maximum(mask.sum(), 1.0)
+  # where, not x * mask: a NaN in a masked-out step (physics after the episode ended) stays out.
+  return jnp.where(mask > 0, x, 0.0).sum() / jnp.maximum(mask.sum(), 1.0)

@@ -108,15 +108,20 @@ class Trainer:
         x.reshape(x.shape[0], A, E, *x.shape[2:]) for x in traj)
     last_obs = last.obs.reshape(A, E, -1)
     batches, logs = [], []
+    # The physics keeps stepping after an episode ends (masked out by `valid`); should it go
+    # non-finite there, those values must not reach the networks or the logs. A non-finite value
+    # inside an episode is caught by `nonfinite` below, which freezes that seed.
+    finite = lambda x: jnp.nan_to_num(x, nan=0.0, posinf=0.0, neginf=0.0)
     for a in range(A):
-      batches.append(Batch(jnp.concatenate([obs[:, a], last_obs[None, a]]), actions[:, a],
-                           rewards[:, a], terminated[:, a], valid[:, a]))
       v = valid[:, a]
-      logs.append({"return": (rewards[:, a] * v).sum(0).mean(),
-                   "success": (success[:, a] * v).max(0).mean(),
+      batches.append(Batch(finite(jnp.concatenate([obs[:, a], last_obs[None, a]])), actions[:, a],
+                           finite(rewards[:, a]), terminated[:, a], v))
+      inside = lambda x: jnp.where(v > 0, x, 0.0)
+      logs.append({"return": inside(rewards[:, a]).sum(0).mean(),
+                   "success": inside(success[:, a]).max(0).mean(),
                    "steps": v.sum(),
-                   "nonfinite": jnp.maximum((nonfinite[:, a] * v).max(),
-                                            (~jnp.isfinite(rewards[:, a] * v)).any())})
+                   "nonfinite": jnp.maximum(inside(nonfinite[:, a]).max(),
+                                            (~jnp.isfinite(inside(rewards[:, a]))).any())})
     return tuple(batches), tuple(logs)
 
   def _update(self, state: TrainState, _):

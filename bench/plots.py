@@ -54,8 +54,8 @@ def _success_row(lines, title: str, path: Path) -> Path:
   fig, axes = plt.subplots(1, len(tasks), figsize=(4.2 * len(tasks), 3.8), squeeze=False)
   for r, label, colour in lines:
     for j, task in enumerate(tasks):
-      c = r["curves"][task]
-      _band(axes[0, j], np.asarray(c["episodes"]), np.asarray(c["success"]), label, colour)
+      c = r["curves"][task]   # seeds the NaN guard froze are left out, as in the leaderboard
+      _band(axes[0, j], np.asarray(c["episodes"]), leaderboard.seed_curves(r, task, "success"), label, colour)
       axes[0, j].set_title(task)
       axes[0, j].set_xlabel("episodes")
   axes[0, 0].set_ylabel("success rate")
@@ -93,7 +93,7 @@ def family_curves(runs: list[dict], out: Path) -> list[Path]:
           continue
         c = r["curves"][task]
         for row, (key, _) in enumerate(METRICS):
-          _band(axes[row, j], np.asarray(c["episodes"]), np.asarray(c[key]), r["algo"], COLOURS.get(r["algo"]))
+          _band(axes[row, j], np.asarray(c["episodes"]), leaderboard.seed_curves(r, task, key), r["algo"], COLOURS.get(r["algo"]))
     for j, task in enumerate(tasks):
       axes[0, j].set_title(task)
       for row, (_, label) in enumerate(METRICS):

@@ -50,7 +50,7 @@ class Job:
 
 
 def train(job: Job, out_dir: Path = results.ROOT / "runs", checkpoint_dir: Path | None = None,
-          resume: bool = False, progress: bool = True, stop_on_nonfinite: bool = True) -> list[Path]:
+          resume: bool = False, progress: bool = True) -> list[Path]:
   cfg = job.config
   # As few chunks of at most cfg.chunk updates as cover the run, all of one size (one compiled
   # program); the last chunk overshoots by less than one update per chunk, and the overshoot
@@ -77,19 +77,16 @@ def train(job: Job, out_dir: Path = results.ROOT / "runs", checkpoint_dir: Path 
     if compile_s is None:
       compile_s = time.perf_counter() - t0
     logs.append(chunk_logs)
-    failure = np.asarray(state.failure)                     # [seeds, algos]
     bar.update(chunk)
     bar.set_postfix(_postfix(job, chunk_logs))
     if len(logs) < n_chunks:   # every run can be resumed after a kill (--resume)
       checkpoint.save(ckpt, state, logs, {"chunks_done": len(logs), "run_id": job.run_id})
-    if failure.any() and stop_on_nonfinite:
-      bar.close()
-      _report_failure(job, failure)
-      break
   bar.close()
+  if np.asarray(state.failure).any():   # the frozen seeds; the others trained on to the end
+    _report_failure(job, np.asarray(state.failure))
   wall = time.perf_counter() - started
   paths = _write(job, trainer, logs, np.asarray(state.failure), state.params, wall, compile_s or 0.0, out_dir)
-  if ckpt.exists() and not np.asarray(state.failure).any():
+  if ckpt.exists() and len(logs) == n_chunks:
     ckpt.unlink()
   return paths
 
@@ -97,7 +94,7 @@ def train(job: Job, out_dir: Path = results.ROOT / "runs", checkpoint_dir: Path 
 def _postfix(job, chunk_logs) -> dict:
   out = {}
   for a, name in enumerate(job.algos):
-    succ = np.mean([np.asarray(t["success"])[:, -1].mean() for t in chunk_logs[a]["tasks"]])
+    succ = np.nanmean([np.asarray(t["success"])[:, -1].mean() for t in chunk_logs[a]["tasks"]])
     out[name] = f"{succ:.2f}"
   return out
 

@@ -16,7 +16,8 @@ class LinkArmEnv(Env):
   """reset/step are pure and jit/vmap-able (the `mujoco` backend through a host callback).
 
   `done` is 1 on success or when `episode_length` control steps have passed (`info["elapsed"]`
-  counts them; Brax's EpisodeWrapper keeps its own `info["steps"]`); in the latter case
+  counts them and restarts at 0 when done, so Brax's AutoResetWrapper works; Brax's EpisodeWrapper
+  keeps its own `info["steps"]`); in the latter case
   `info["truncation"]` is 1 as in Brax's EpisodeWrapper, so a trainer can bootstrap through a time
   limit but not through a success. `metrics` holds `success`, `distance` and `nonfinite` (1 when
   the physics state holds a NaN or Inf).
@@ -62,6 +63,9 @@ class LinkArmEnv(Env):
     out_of_time = elapsed >= self.task.episode_length
     nonfinite = ~(jnp.isfinite(qpos).all() & jnp.isfinite(qvel).all())
     done = success | out_of_time
+    # Restart the count at an episode's end, as Brax's EpisodeWrapper does with its own: its
+    # AutoResetWrapper restores pipeline_state and obs but leaves info as it is.
+    elapsed = jnp.where(done, 0, elapsed)
     # Update, not replace, the dicts: Brax's wrappers keep their own entries in them.
     metrics = {**state.metrics, "success": success.astype(jnp.float32), "distance": distance,
                "nonfinite": nonfinite.astype(jnp.float32)}

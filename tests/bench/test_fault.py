@@ -9,7 +9,7 @@ import numpy as np
 
 from algos.config import Config
 from algos.train import Trainer
-from bench import leaderboard
+from bench import leaderboard, plots
 from bench.train import Job, train
 
 
@@ -30,5 +30,8 @@ def test_forced_nan_in_one_seed(tmp_path, monkeypatch, capsys):
   success = run["curves"]["reacher-2"]["return"]
   assert all(v is None for v in success[1])                      # flagged: null, never NaN
   assert all(np.isfinite(v) for s in (0, 2) for v in success[s])  # the others are kept
+  assert run["updates"] == 4 and len(success[0]) > 1              # the run trained to its end
   row = leaderboard.task_row(run, "reacher-2")
   assert row["seeds"] == 2 and row["nonfinite"] == 1
+  # The plots draw it from the kept seeds (the frozen seed's nulls once crashed them).
+  assert plots.family_curves([run], tmp_path / "plots")
