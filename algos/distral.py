@@ -2,8 +2,15 @@
 
 A distilled policy pi_0 acts in the family's padded observation and action layouts; only the
 action dimensions a task really has enter its KL term (the rest are masked). Each task i
-minimises its A2C loss plus c_KL * KL(pi_i || pi_0) - c_Ent * H(pi_i) (Teh et al., Eq. 1, with
-the KL in closed form for Gaussians), and pi_0 is distilled by the sum of those KL terms.
+minimises its A2C loss plus c_KL * KL(pi_i || pi_0) - c_Ent * H(pi_i) at the visited states (the
+KL in closed form for Gaussians), and pi_0 is distilled by the sum of those KL terms.
+
+Known deviation from Teh et al. (open): their Eq. 1 puts the regularisation inside the return
+(reward r + c_KL log pi_0(a|s) - (c_KL + c_Ent) log pi_i(a|s), which the critic would learn);
+here the returns and the critic see the task reward only, so future KL does not enter the
+advantage. And the 2col offset below, 0.5 log b, starts the composed std at init_log_std's std
+/ sqrt(1 + a), not at it; 0.5 log(b / (1 - a)) would. Fixing either changes every Distral result,
+so both wait for the Distral studies to be re-run (results/REPRODUCTION.md lists them).
 
 - distral-1col: pi_i is its own network.
 - distral-2col: pi_i composes pi_0's column with its own, pi_i(a|s) ~ pi_0(a|s)^a * exp(b f_i(a|s))
@@ -43,7 +50,7 @@ class Distral(Algorithm):
     k0, *keys = jax.random.split(key, len(self.tasks) + 1)
     obs_size, act_size = self.shared_layout()
     distilled = self.distilled_net(act_size).init(k0, jnp.zeros(obs_size))
-    # 2col: start the task column wide enough that the composed policy starts at init_log_std.
+    # 2col: widen the task column's start (see the module docstring for what this reaches).
     offset = 0.5 * float(np.log(self.alpha_beta[1])) if self.two_column else 0.0
     tasks = tuple(self.init_actor_critic(k, t, log_std_offset=offset) for k, t in zip(keys, self.tasks))
     return {"tasks": tasks, "distilled": distilled}
