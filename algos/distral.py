@@ -1,22 +1,21 @@
 """Distral (Teh et al. 2017) over heterogeneous tasks, as the paper's baselines.
 
 A distilled policy pi_0 acts in the family's padded observation and action layouts; only the
-action dimensions a task really has enter its KL term (the rest are masked). Each task i
-minimises its A2C loss plus c_KL * KL(pi_i || pi_0) - c_Ent * H(pi_i) at the visited states (the
-KL in closed form for Gaussians), and pi_0 is distilled by the sum of those KL terms.
-
-Known deviation from Teh et al. (open): their Eq. 1 puts the regularisation inside the return
-(reward r + c_KL log pi_0(a|s) - (c_KL + c_Ent) log pi_i(a|s), which the critic would learn);
-here the returns and the critic see the task reward only, so future KL does not enter the
-advantage. And the 2col offset below, 0.5 log b, starts the composed std at init_log_std's std
-/ sqrt(1 + a), not at it; 0.5 log(b / (1 - a)) would. Fixing either changes every Distral result,
-so both wait for the Distral studies to be re-run (results/REPRODUCTION.md lists them).
+action dimensions a task really has enter its terms (the rest are masked). Teh et al.'s Eq. 1 is
+each task's return under the regularised reward
+    r + c_KL log pi_0(a|s) - (c_KL + c_Ent) log pi_i(a|s),
+so each task runs A2C on that reward (its critic learns it, its n-step advantages are built from
+it), and pi_0 is distilled by c_KL * KL(pi_i || pi_0) at the visited states with pi_i held fixed,
+whose gradient in pi_0 is Teh et al.'s c_KL * E_{pi_i}[grad log pi_0(a|s)] (the KL in closed
+form for Gaussians, which has less variance than the sampled log pi_0).
 
 - distral-1col: pi_i is its own network.
 - distral-2col: pi_i composes pi_0's column with its own, pi_i(a|s) ~ pi_0(a|s)^a * exp(b f_i(a|s))
   with a = c_KL / (c_KL + c_Ent), b = 1 / (c_KL + c_Ent) (Teh et al., Eq. 5). With f_i a Gaussian
   log-density (quadratic in a), the product is again a diagonal Gaussian, per dimension:
       precision = a / s_0^2 + b / s_i^2,   mean = (a m_0 / s_0^2 + b m_i / s_i^2) / precision.
+  The task column starts at log std init_log_std + 0.5 log(b / (1 - a)), so that the composed
+  policy starts at init_log_std like every other algorithm's.
 """
 
 from __future__ import annotations
@@ -50,8 +49,14 @@ class Distral(Algorithm):
     k0, *keys = jax.random.split(key, len(self.tasks) + 1)
     obs_size, act_size = self.shared_layout()
     distilled = self.distilled_net(act_size).init(k0, jnp.zeros(obs_size))
-    # 2col: widen the task column's start (see the module docstring for what this reaches).
-    offset = 0.5 * float(np.log(self.alpha_beta[1])) if self.two_column else 0.0
+    c = self.config
+    if c.kl_coef < 0 or c.ent_coef < 0 or (self.two_column and c.ent_coef == 0):
+      raise ValueError(f"{self.name} needs kl_coef >= 0 and ent_coef >= 0, and distral-2col ent_coef > 0 "
+                       f"(it divides by 1 - a = c_Ent / (c_KL + c_Ent)); got kl_coef={c.kl_coef}, "
+                       f"ent_coef={c.ent_coef}")
+    # 2col: a/s^2 + b/(s^2 e^(2 offset)) = 1/s^2 at the start: the composed std is init_log_std's.
+    a, b = self.alpha_beta
+    offset = 0.5 * float(np.log(b / (1.0 - a))) if self.two_column else 0.0
     tasks = tuple(self.init_actor_critic(k, t, log_std_offset=offset) for k, t in zip(keys, self.tasks))
     return {"tasks": tasks, "distilled": distilled}
 
@@ -71,17 +76,25 @@ class Distral(Algorithm):
       return own
     return compose(*self.distilled(params, i, obs), *own, *self.alpha_beta)
 
+  def regularised_rewards(self, params, i, batch):
+    """Teh et al.'s Eq. 1 reward of task i's transitions, a constant for the returns."""
+    c, obs = self.config, batch.obs[:-1]
+    logp_i = nets.log_prob(*self.policy(params, i, obs), batch.actions)
+    logp_0 = nets.log_prob(*self.distilled(params, i, obs), batch.actions)
+    return jax.lax.stop_gradient(batch.rewards + c.kl_coef * logp_0 - (c.kl_coef + c.ent_coef) * logp_i)
+
   def loss(self, params, batches):
     c = self.config
     total, metrics = 0.0, {}
     for i, batch in enumerate(batches):
-      p = params["tasks"][i]
-      values, adv, target = self.td(p["critic"], batch.obs, batch)
-      dist = self.policy(params, i, batch.obs[:-1])
+      p, obs = params["tasks"][i], batch.obs[:-1]
+      values, adv, target = self.td(p["critic"], batch.obs,
+                                    batch.replace(rewards=self.regularised_rewards(params, i, batch)))
+      dist = self.policy(params, i, obs)
       actor, ent = self.actor_loss(i, params, batch, adv, dist)
-      kl = core.masked_mean(nets.kl(*dist, *self.distilled(params, i, batch.obs[:-1])), batch.valid)
+      kl = core.masked_mean(nets.kl(*jax.lax.stop_gradient(dist), *self.distilled(params, i, obs)), batch.valid)
       critic = self.critic_loss(values, target, batch)
-      total = total + actor + critic + c.kl_coef * kl - c.ent_coef * ent
+      total = total + actor + critic + c.kl_coef * kl
       metrics[f"critic_loss_{i}"], metrics[f"kl_{i}"], metrics[f"entropy_{i}"] = critic, kl, ent
     return total, metrics
 

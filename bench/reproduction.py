@@ -164,11 +164,6 @@ DEVIATIONS = (
     "(envs/grasp.py).",
     "n-step n = 10, gamma = 0.99, the initial policy std and Distral's c_KL = 0.01, c_Ent = 0.001 are "
     "not stated in the paper (algos/config.py).",
-    "Distral regularises each task's policy per state (c_KL * KL(pi_i || pi_0) - c_Ent * H(pi_i) "
-    "added to its A2C loss, the KL in closed form), not through Teh et al.'s regularised reward "
-    "inside the n-step returns; and distral-2col's task column starts so that the composed policy's "
-    "std is 1/sqrt(1 + a) of the other algorithms' (0.72x at these coefficients). Both are open "
-    "(algos/distral.py): the Distral runs here measure that variant.",
     "Each joint's slot of the observation holds cos, sin and the angular velocity (3 numbers); the "
     "paper's Fig. 3 gives a joint 2 (its angle): without velocities the arm's state is not Markov "
     "(envs/task.py).",

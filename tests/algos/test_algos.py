@@ -149,3 +149,68 @@ def test_a_variant_overrides_only_its_own_config_fields():
     algos.parse_variant("mtac@learning_rate=1")    # the trainer's, shared by the whole program
   with pytest.raises(ValueError, match="valid algorithms"):
     algos.parse_variant("ppo@alpha=1")
+
+
+def _gaussian_logp(mean, log_std, action):
+  """log N(action; mean, exp(log_std)) summed over the last axis, written out in numpy."""
+  mean, log_std, action = (np.asarray(x, np.float64) for x in (mean, log_std, action))
+  z = (action - mean) / np.exp(log_std)
+  return (-0.5 * z ** 2 - log_std - 0.5 * np.log(2 * np.pi)).sum(-1)
+
+
+@pytest.mark.parametrize("name", ["distral-1col", "distral-2col"])
+def test_distral_critic_learns_teh_et_al_regularised_reward(name):
+  """Teh et al. Eq. 1: the returns are of r + c_KL log pi_0(a|s) - (c_KL + c_Ent) log pi_i(a|s),
+  so the critic's n-step targets are built from that reward, not from r."""
+  cfg = Config(kl_coef=0.3, ent_coef=0.2, n_step=3, gamma=0.9)
+  algo = algos.make(name, cfg, TASKS)
+  params = algo.init(jax.random.key(0))
+  batches = tuple(fake_batch(t, jax.random.key(i + 1)) for i, t in enumerate(TASKS))
+  i, batch = 2, batches[2]
+  obs = batch.obs[:-1]
+  logp_i = _gaussian_logp(*algo.policy(params, i, obs), batch.actions)
+  logp_0 = _gaussian_logp(*algo.distilled(params, i, obs), batch.actions)
+  expected = np.asarray(batch.rewards) + 0.3 * logp_0 - 0.5 * logp_i
+  np.testing.assert_allclose(algo.regularised_rewards(params, i, batch), expected, rtol=1e-4, atol=1e-5)
+
+  values = algo.critic_net().apply(params["tasks"][i]["critic"], batch.obs)
+  target = jax.vmap(lambda r, v, d: core.advantages(r, v, d, 3, 0.9)[1], in_axes=1, out_axes=1)(
+      jnp.asarray(expected, jnp.float32), values, batch.terminated)
+  _, metrics = algo.loss(params, batches)
+  np.testing.assert_allclose(metrics[f"critic_loss_{i}"], np.mean((values[:-1] - target) ** 2), rtol=1e-4)
+
+
+def test_distral_distils_pi0_towards_the_task_policies_only():
+  """pi_0 learns from c_KL * KL(pi_i || pi_0) alone: a small step on its gradient lowers the KL,
+  and in 1col that term sends no gradient into the task's own actor."""
+  algo = algos.make("distral-1col", Config(kl_coef=1.0, ent_coef=0.1), TASKS)
+  params = algo.init(jax.random.key(0))
+  # Move pi_i away from pi_0 so that the KL is not ~0 at init.
+  params["tasks"][0]["actor"] = jax.tree.map(lambda x: x + 0.3, params["tasks"][0]["actor"])
+  batches = tuple(fake_batch(t, jax.random.key(i + 1)) for i, t in enumerate(TASKS))
+  loss = lambda p: algo.loss(p, batches)
+  grad = jax.grad(lambda p: loss(p)[0])(params)
+  stepped = {**params, "distilled": jax.tree.map(lambda x, g: x - 1e-3 * g, params["distilled"], grad["distilled"])}
+  before, after = loss(params)[1], loss(stepped)[1]
+  assert sum(float(after[f"kl_{i}"]) for i in range(3)) < sum(float(before[f"kl_{i}"]) for i in range(3))
+  # The task actor's gradient is the A2C one on the regularised advantages (no KL term in it).
+  regularised = tuple(b.replace(rewards=algo.regularised_rewards(params, i, b)) for i, b in enumerate(batches))
+  a2c = algos.make("a2c", Config(kl_coef=1.0, ent_coef=0.1), TASKS)
+  g_a2c = jax.grad(lambda p: a2c.loss(p, regularised)[0])({"tasks": params["tasks"]})
+  for x, y in zip(jax.tree.leaves(grad["tasks"][0]["actor"]), jax.tree.leaves(g_a2c["tasks"][0]["actor"])):
+    np.testing.assert_allclose(x, y, rtol=1e-4, atol=1e-7)
+
+
+def test_distral_2col_starts_at_the_common_initial_std():
+  cfg = Config()
+  algo = algos.make("distral-2col", cfg, TASKS)
+  params = algo.init(jax.random.key(0))
+  _, log_std = algo.policy(params, 1, jnp.zeros((4, TASKS[1].observation_size)))
+  np.testing.assert_allclose(log_std, cfg.init_log_std, atol=1e-5)
+
+
+def test_distral_rejects_coefficients_it_cannot_use():
+  with pytest.raises(ValueError, match="distral-2col ent_coef > 0"):
+    algos.make("distral-2col", Config(ent_coef=0.0), TASKS).init(jax.random.key(0))
+  with pytest.raises(ValueError, match="kl_coef >= 0"):
+    algos.make("distral-1col", Config(kl_coef=-1.0), TASKS).init(jax.random.key(0))
