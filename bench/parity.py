@@ -17,6 +17,7 @@ import numpy as np
 
 import envs
 from bench import results
+from bench.cli import positive_int
 from envs.env import rollout
 
 REFERENCE = "mujoco"
@@ -98,7 +99,7 @@ def add_parser(sub):
   p = sub.add_parser("parity", help="every backend vs MuJoCo C -> results/parity.{json,md}")
   p.add_argument("--backends", default=None, help="comma list (default: all available but mujoco)")
   p.add_argument("--tasks", default=",".join(envs.TASKS))
-  p.add_argument("--steps", type=int, default=150)
+  p.add_argument("--steps", type=positive_int, default=150)
   p.add_argument("--out", default=str(results.ROOT))
   p.set_defaults(run=main)
 

@@ -74,6 +74,7 @@ def write_text(path: str | Path, text: str | bytes) -> None:
       f.write(data)
       f.flush()
       os.fsync(f.fileno())
+    os.chmod(tmp, 0o644)   # mkstemp makes it owner-only; a results file is for everyone to read
     os.replace(tmp, path)
   except BaseException:
     os.unlink(tmp)

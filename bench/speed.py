@@ -30,7 +30,7 @@ import algos
 import envs
 from envs.arm import FRAME_SKIP
 from bench import results
-from bench.cli import parse_list
+from bench.cli import parse_list, positive_int
 
 DEFAULT_BATCHES = "1,64,1024,16384,131072"
 
@@ -131,12 +131,12 @@ def add_parser(sub):
   p.add_argument("--backend", default=envs.DEFAULT_BACKEND, help="comma list of backends")
   p.add_argument("--tasks", default="reacher-2,insert-2,grasp-2")
   p.add_argument("--batch", default=DEFAULT_BATCHES, help="comma list of batch sizes")
-  p.add_argument("--steps", type=int, default=100, help="control steps per measurement")
+  p.add_argument("--steps", type=positive_int, default=100, help="control steps per measurement")
   p.add_argument("--no-rollout", action="store_true", help="skip the mujoco.rollout baseline")
   p.add_argument("--train", action="store_true", help="measure training throughput instead")
   p.add_argument("--algo", default=",".join(algos.ALGOS))
   p.add_argument("--families", default="reacher")
-  p.add_argument("--updates", type=int, default=5)
+  p.add_argument("--updates", type=positive_int, default=5)
   p.add_argument("--out", default=str(results.ROOT / "speed"))
   p.set_defaults(run=main)
 

@@ -22,6 +22,7 @@ import algos
 import envs
 from bench import leaderboard, plots, results, speed
 from bench import train as train_cmd
+from bench.cli import positive_int
 
 BUDGETS = {"reacher": 3000, "insert": 5000, "grasp": 5000}
 QUICK = {"families": ("reacher",), "seeds": 3, "episodes": 150, "batches": (1, 16)}
@@ -41,7 +42,7 @@ def add_parser(sub):
                  help="also train MT-AC at each of these alphas (default list: 0,0.25,0.5,0.75,1)")
   p.add_argument("--config", default=None)
   p.add_argument("--seed", type=int, default=0)
-  p.add_argument("--devices", type=int, default=1, help="split the seeds over N local devices")
+  p.add_argument("--devices", type=positive_int, default=1, help="split the seeds over N local devices")
   p.add_argument("--no-speed", action="store_true")
   p.add_argument("--resume", action="store_true")
   p.add_argument("--results", default=str(results.ROOT))

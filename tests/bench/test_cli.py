@@ -33,6 +33,10 @@ BAD = [
     (["speed", "--batch", "0"], "positive integers"),
     (["speed", "--backend", "nope"], "valid: mujoco, mjx"),
     (["parity", "--tasks", "grasp-1"], "valid"),
+    (["speed", "--steps", "0"], "must be a positive integer"),
+    (["speed", "--train", "--updates", "0"], "must be a positive integer"),
+    (["parity", "--steps", "0"], "must be a positive integer"),
+    (["run", "--devices", "0", "--no-speed"], "must be a positive integer"),
 ]
 
 

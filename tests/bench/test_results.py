@@ -180,3 +180,11 @@ def test_plots_draw_the_most_seeded_of_otherwise_equal_runs():
   other_alpha = {**fake_run("mtac", seeds=2, config={"alpha": 0.0}), "run_id": "mtac_z"}
   kept = plots.most_seeded([few, many, other_alpha])
   assert sorted(r["run_id"] for r in kept) == ["mtac_y", "mtac_z"]
+
+
+def test_results_files_are_readable_by_everyone(tmp_path):
+  """Atomic writes go through mkstemp, which makes owner-only files; results are for all."""
+  import stat
+  path = tmp_path / "x.json"
+  results.write_json(path, "speed", {"rows": []})
+  assert stat.S_IMODE(path.stat().st_mode) == 0o644
