@@ -76,6 +76,15 @@ def measure_physics(task: str, backend: str, batch: int, steps: int) -> dict:
           "nonfinite_worlds": nonfinite, "valid": nonfinite == 0}
 
 
+def measure_point(task: str, backend: str, batch: int, steps: int) -> dict:
+  """`measure_physics`, or, for a task the backend cannot express, a row saying why (so that the
+  matrix says why a cell is empty)."""
+  try:
+    return measure_physics(task, backend, batch, steps)
+  except envs.backends.UnsupportedTask as e:
+    return {"task": task, "backend": backend, "batch": batch, "unsupported": str(e), "valid": False}
+
+
 def measure_rollout(task: str, batch: int, steps: int) -> dict:
   """MuJoCo C through mujoco.rollout on every host core: control steps/s."""
   spec = envs.parse_task(task)
@@ -157,27 +166,25 @@ def main(args: argparse.Namespace) -> None:
       for family in parse_list(args.families, tuple(envs.FAMILIES), "family"):
         for b in batches:
           rows += measure_training(family, backend, b, args.updates, parse_list(args.algo, tuple(algos.ALGOS), "algorithm"))
-          path = _write_merged(out / f"train_{backend}.json", rows, complete=False, mode="train")
-      print(f"wrote {_write_merged(path, rows, complete=True, mode='train')}")
+          path = write_merged(out / f"train_{backend}.json", rows, complete=False, mode="train")
+      print(f"wrote {write_merged(path, rows, complete=True, mode='train')}")
     return
   for backend in backends:
     path, rows = out / f"{backend}.json", []
     for task in tasks:
       for b in batches:
-        try:
-          row = measure_physics(task, backend, b, args.steps)
-        except envs.backends.UnsupportedTask as e:   # recorded, so the matrix says why it is empty
-          rows.append({"task": task, "backend": backend, "batch": b, "unsupported": str(e), "valid": False})
-          print(f"{backend:>16} {task:<10} B={b:<7} unsupported: {str(e)[:90]}", flush=True)
-          continue
+        row = measure_point(task, backend, b, args.steps)
         rows.append(row)
+        if "unsupported" in row:
+          print(f"{backend:>16} {task:<10} B={b:<7} unsupported: {row['unsupported'][:90]}", flush=True)
+          continue
         # Rewritten (atomically) after every point: a run cut short keeps what it measured.
-        _write_merged(path, rows, complete=False)
+        write_merged(path, rows, complete=False)
         flag = "" if row["valid"] else f"  NONFINITE in {row['nonfinite_worlds']} worlds: not a valid result"
         print(f"{backend:>16} {task:<10} B={b:<7} raw {row['raw_steps_per_s']:.3g}/s  env "
               f"{row['env_steps_per_s']:.3g}/s  env/raw cost {row['env_over_raw_cost']:.2f}  "
               f"compile {row['compile_s']['raw']:.1f}+{row['compile_s']['env']:.1f} s{flag}", flush=True)
-    print(f"wrote {_write_merged(path, rows, complete=True)}" if rows else f"{backend}: nothing measured")
+    print(f"wrote {write_merged(path, rows, complete=True)}" if rows else f"{backend}: nothing measured")
   if not args.no_rollout:   # the MuJoCo C baseline: once per call, in its own file
     rows = []
     for task in tasks:
@@ -185,7 +192,7 @@ def main(args: argparse.Namespace) -> None:
       rows.append(measure_rollout(task, b, args.steps))
       print(f"{'mujoco.rollout':>16} {task:<10} B={b:<7} raw {rows[-1]['raw_steps_per_s']:.3g}/s on "
             f"{rows[-1]['threads']} threads", flush=True)
-    print(f"wrote {_write_merged(out / 'mujoco.rollout.json', rows, complete=True)}")
+    print(f"wrote {write_merged(out / 'mujoco.rollout.json', rows, complete=True)}")
   _summary(out)
 
 
@@ -194,7 +201,7 @@ _POINT = {"physics": lambda r: (envs.TASKS.index(r["task"]), r["batch"]),
           "train": lambda r: (tuple(envs.FAMILIES).index(r["family"]), r["algo"], r["num_envs"])}
 
 
-def _write_merged(path: Path, rows: list[dict], complete: bool, mode: str = "physics") -> Path:
+def write_merged(path: Path, rows: list[dict], complete: bool, mode: str = "physics") -> Path:
   """Write `rows` to `path`, keeping the points of an earlier file there that this call does not
   re-measure, when that file came from the same device and package versions (so a matrix can be
   filled in over several calls, and a call cut short loses only its own unfinished points).

@@ -64,16 +64,6 @@ def main(args: argparse.Namespace) -> None:
     print("REDUCED SUITE (--quick): "
           f"{', '.join(families)}, {args.seeds or QUICK['seeds']} seeds, {args.episodes or QUICK['episodes']} "
           "episodes per task; a smoke test of the whole pipeline, not the paper's budgets.")
-  if not args.no_speed:
-    batches = QUICK["batches"] if args.quick else tuple(int(b) for b in speed.DEFAULT_BATCHES.split(","))
-    rows = [speed.measure_physics(f"{f}-2", args.backend, b, 50 if args.quick else 100)
-            for f in (families[:1] if args.quick else families) for b in batches]
-    for r in rows:
-      print(f"speed {r['backend']} {r['task']} B={r['batch']}: env {r['env_steps_per_s']:.3g} steps/s"
-            f"{'' if r['valid'] else ' NONFINITE'}")
-    name = f"{args.backend}_quick.json" if args.quick else f"{args.backend}.json"
-    results.write_json(root / "speed" / results.card_slug() / name, "speed",
-                       {"mode": "physics", "rows": rows, "reduced": args.quick, **results.provenance()})
   algo = args.algo
   if args.alpha_sweep:
     try:
@@ -86,13 +76,29 @@ def main(args: argparse.Namespace) -> None:
     study_alpha = args.alpha if args.alpha is not None else algos.Config().alpha
     has_mtac = "mtac" in algo.split(",")
     algo += "".join(f",mtac@alpha={a:g}" for a in alphas if not (has_mtac and a == study_alpha))
+  jobs = []   # all built (so checked) before any speed point or training runs
   for family in families:
     train_args = argparse.Namespace(
         algo=algo, family=family, tasks=None, backend=args.backend, config=args.config,
         seeds=args.seeds or (QUICK["seeds"] if args.quick else None),
         episodes=args.episodes or (QUICK["episodes"] if args.quick else BUDGETS[family]),
         num_envs=args.num_envs, alpha=args.alpha, seed=args.seed, devices=args.devices)
-    job = train_cmd.job_from_args(train_args, reduced=args.quick)
+    jobs.append(train_cmd.job_from_args(train_args, reduced=args.quick))
+  if not args.no_speed:
+    batches = QUICK["batches"] if args.quick else tuple(int(b) for b in speed.DEFAULT_BATCHES.split(","))
+    rows = []
+    for task in (f"{f}-2" for f in (families[:1] if args.quick else families)):
+      for b in batches:
+        rows.append(r := speed.measure_point(task, args.backend, b, 50 if args.quick else 100))
+        print(f"speed {args.backend} {task} B={b}: " + ("unsupported" if "unsupported" in r else
+              f"env {r['env_steps_per_s']:.3g} steps/s{'' if r['valid'] else ' NONFINITE'}"))
+    out = root / "speed" / results.card_slug()
+    if args.quick:
+      results.write_json(out / f"{args.backend}_quick.json", "speed",
+                         {"mode": "physics", "rows": rows, "reduced": True, **results.provenance()})
+    else:   # merged into the backend's matrix, as `bench speed` does, never replacing its other points
+      speed.write_merged(out / f"{args.backend}.json", rows, complete=True)
+  for job in jobs:
     for path in train_cmd.train(job, root / "runs", None, args.resume):
       print(f"wrote {path}")
   leaderboard.main(argparse.Namespace(results=str(root)))

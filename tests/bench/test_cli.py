@@ -22,6 +22,8 @@ BAD = [
     (["train", "--algo", "mtac@alpha=2"], "alpha must be in [0, 1]"),
     (["train", "--algo", "mtac,mtac"], "listed twice"),
     (["run", "--alpha-sweep", "0,2", "--no-speed"], "comma list of numbers in [0, 1]"),
+    (["run", "--alpha-sweep", "0,2"], "comma list of numbers in [0, 1]"),   # before any speed point
+    (["run", "--algo", "ppo"], "valid algorithms"),
     (["train", "--tasks", "reacher-7"], "valid link counts are 2 to 4"),
     (["train", "--tasks", "pusher-2"], "valid tasks: reacher-2"),
     (["train", "--backend", "physx"], "valid backends: mujoco, mjx"),

@@ -122,15 +122,15 @@ def test_speed_points_merge_over_calls(tmp_path, monkeypatch):
   from bench import speed
   path = tmp_path / "mjx.json"
   point = lambda task, batch, v: {"task": task, "batch": batch, "backend": "mjx", "env_steps_per_s": v}
-  speed._write_merged(path, [point("reacher-3", 64, 1.0), point("reacher-2", 64, 2.0)], complete=True)
-  speed._write_merged(path, [point("reacher-2", 64, 3.0), point("reacher-2", 8, 4.0)], complete=True)
+  speed.write_merged(path, [point("reacher-3", 64, 1.0), point("reacher-2", 64, 2.0)], complete=True)
+  speed.write_merged(path, [point("reacher-2", 64, 3.0), point("reacher-2", 8, 4.0)], complete=True)
   rows = results.load_json(path, "speed")["rows"]
   assert [(r["task"], r["batch"], r["env_steps_per_s"]) for r in rows] == [
       ("reacher-2", 8, 4.0), ("reacher-2", 64, 3.0), ("reacher-3", 64, 1.0)]
   assert all(r["command"] for r in rows)
   real = results.versions
   monkeypatch.setattr(results, "versions", lambda: {**real(), "mujoco": "other"})
-  speed._write_merged(path, [point("reacher-4", 64, 5.0)], complete=True)
+  speed.write_merged(path, [point("reacher-4", 64, 5.0)], complete=True)
   assert [r["task"] for r in results.load_json(path, "speed")["rows"]] == ["reacher-4"]
 
 
