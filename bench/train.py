@@ -52,6 +52,10 @@ class Job:
 def train(job: Job, out_dir: Path = results.ROOT / "runs", checkpoint_dir: Path | None = None,
           resume: bool = False, progress: bool = True) -> list[Path]:
   cfg = job.config
+  finished = [Path(out_dir) / f"{algos.slug(spec)}_{job.run_id}.json" for spec in job.algos]
+  if resume and all(p.exists() for p in finished):   # results are written only when a run ends
+    print(f"{job.run_id}: finished already ({', '.join(p.name for p in finished)}); nothing to resume")
+    return finished
   # As few chunks of at most cfg.chunk updates as cover the run, all of one size (one compiled
   # program); the last chunk overshoots by less than one update per chunk, and the overshoot
   # is cut from the logs.

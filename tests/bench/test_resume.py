@@ -46,3 +46,10 @@ def test_sigkill_then_resume_gives_the_same_curves(tmp_path):
   assert "resumed" in out
   assert curves(killed) == curves(straight)
   assert not any(ckpts.glob("*.npz"))  # a finished run removes its checkpoint
+
+  # Resuming a finished run (as `bench run --resume` does for every family) trains nothing again.
+  before = {p: p.stat().st_mtime_ns for p in killed.glob("*.json")}
+  proc = train(killed, "--checkpoint-dir", str(ckpts), "--resume")
+  out = proc.communicate(timeout=600)[0]
+  assert proc.returncode == 0 and "finished already" in out, out
+  assert {p: p.stat().st_mtime_ns for p in killed.glob("*.json")} == before
