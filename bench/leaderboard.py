@@ -10,6 +10,7 @@ runs get their own section and are never ranked with full runs. Same files, same
 from __future__ import annotations
 
 import argparse
+import sys
 from collections import defaultdict
 from pathlib import Path
 
@@ -22,7 +23,17 @@ BOOTSTRAP = 2000
 
 
 def load_runs(root: Path) -> list[dict]:
-  return [results.load_json(p, "run") for p in sorted((root / "runs").glob("*.json"))]
+  """Every run under root/runs, less those whose every seed the NaN guard froze (nothing to rank:
+  said on stderr, so that one diverged run does not stop the leaderboard)."""
+  runs = []
+  for p in sorted((root / "runs").glob("*.json")):
+    run = results.load_json(p, "run")
+    seeds = len(run["curves"][run["tasks"][0]]["success"])
+    if len({f["seed"] for f in run.get("nonfinite", [])}) >= seeds:
+      print(f"left out {p.name}: every seed went non-finite (see its 'nonfinite' entries)", file=sys.stderr)
+      continue
+    runs.append(run)
+  return runs
 
 
 def load_speed(root: Path) -> list[dict]:

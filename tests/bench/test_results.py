@@ -188,3 +188,12 @@ def test_results_files_are_readable_by_everyone(tmp_path):
   path = tmp_path / "x.json"
   results.write_json(path, "speed", {"rows": []})
   assert stat.S_IMODE(path.stat().st_mode) == 0o644
+
+
+def test_a_run_whose_every_seed_diverged_is_left_out_not_fatal(root, capsys):
+  dead = fake_run("distral-1col", seeds=2)
+  dead["nonfinite"] = [{"seed": 0, "update": 3, "tasks": ["reacher-2"]}, {"seed": 1, "update": 5, "tasks": []}]
+  results.write_json(root / "runs" / "dead.json", "run", dead)
+  assert main(["leaderboard", "--results", str(root)]) == 0
+  assert "left out dead.json: every seed went non-finite" in capsys.readouterr().err
+  assert "distral-1col" not in (root / "LEADERBOARD.md").read_text().split("## Reduced runs")[0]
