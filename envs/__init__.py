@@ -10,6 +10,7 @@ that registers itself (envs/reacher.py, envs/backends/mjx.py, ...).
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 
 # Importing a family or backend module registers it.
@@ -32,7 +33,7 @@ def make(task: str | TaskSpec, backend: str = DEFAULT_BACKEND, **overrides) -> L
   """The env of `task` ("reacher-2" ... "grasp-4" or a TaskSpec) on `backend`; `overrides` set
   fields of the task spec (episode_length=..., reward_scale=...). The env is unbatched: vmap it
   (backends that size buffers, such as warp, size them from the traced batch)."""
-  spec = task if isinstance(task, TaskSpec) else parse_task(task, **overrides)
+  spec = dataclasses.replace(task, **overrides) if isinstance(task, TaskSpec) else parse_task(task, **overrides)
   return _make(spec, backend)
 
 

@@ -65,3 +65,8 @@ def test_mujoco_c_reports_divergence_as_nan(env):
   calm = physics.init(jnp.zeros(2), jnp.zeros(2))
   assert np.isnan(np.asarray(physics.qpos(physics.step(calm, jnp.array([jnp.nan, 0.0]))))).all()
   assert np.isfinite(np.asarray(physics.qpos(physics.step(calm, jnp.array([0.5, 0.0]))))).all()
+
+
+def test_overrides_apply_to_a_task_spec_too():
+  spec = envs.parse_task("reacher-3")
+  assert envs.make(spec, backend="mjx", episode_length=7).task.episode_length == 7
