@@ -167,6 +167,10 @@ DEVIATIONS = (
     "Each joint's slot of the observation holds cos, sin and the angular velocity (3 numbers); the "
     "paper's Fig. 3 gives a joint 2 (its angle): without velocities the arm's state is not Markov "
     "(envs/task.py).",
+    "Algorithm 1 computes each task's gradients in turn and leaves open when they are applied; here "
+    "every task plays its episode first and then each network takes one Adam step (the shared critic "
+    "on all tasks' transitions together), so task i + 1 never sees a V0 updated by task i's episode "
+    "of the same round (algos/train.py).",
     "Runs with more than 1 episode per task per update (the `episodes/update` below) batch episodes "
     "to fill the hardware; the paper's Algorithm 1 updates after every episode.",
 )
