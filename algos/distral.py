@@ -76,11 +76,14 @@ class Distral(Algorithm):
       return own
     return compose(*self.distilled(params, i, obs), *own, *self.alpha_beta)
 
-  def regularised_rewards(self, params, i, batch):
-    """Teh et al.'s Eq. 1 reward of task i's transitions, a constant for the returns."""
+  def regularised_rewards(self, params, i, batch, dist=None, dist0=None):
+    """Teh et al.'s Eq. 1 reward of task i's transitions, a constant for the returns. `dist` and
+    `dist0` are pi_i and pi_0 at batch.obs[:-1], when the caller has them already."""
     c, obs = self.config, batch.obs[:-1]
-    logp_i = nets.log_prob(*self.policy(params, i, obs), batch.actions)
-    logp_0 = nets.log_prob(*self.distilled(params, i, obs), batch.actions)
+    dist = self.policy(params, i, obs) if dist is None else dist
+    dist0 = self.distilled(params, i, obs) if dist0 is None else dist0
+    logp_i = nets.log_prob(*dist, batch.actions)
+    logp_0 = nets.log_prob(*dist0, batch.actions)
     return jax.lax.stop_gradient(batch.rewards + c.kl_coef * logp_0 - (c.kl_coef + c.ent_coef) * logp_i)
 
   def loss(self, params, batches):
@@ -88,11 +91,11 @@ class Distral(Algorithm):
     total, metrics = 0.0, {}
     for i, batch in enumerate(batches):
       p, obs = params["tasks"][i], batch.obs[:-1]
-      values, adv, target = self.td(p["critic"], batch.obs,
-                                    batch.replace(rewards=self.regularised_rewards(params, i, batch)))
-      dist = self.policy(params, i, obs)
+      dist, dist0 = self.policy(params, i, obs), self.distilled(params, i, obs)
+      rewards = self.regularised_rewards(params, i, batch, dist, dist0)
+      values, adv, target = self.td(p["critic"], batch.obs, batch.replace(rewards=rewards))
       actor, ent = self.actor_loss(i, params, batch, adv, dist)
-      kl = core.masked_mean(nets.kl(*jax.lax.stop_gradient(dist), *self.distilled(params, i, obs)), batch.valid)
+      kl = core.masked_mean(nets.kl(*jax.lax.stop_gradient(dist), *dist0), batch.valid)
       critic = self.critic_loss(values, target, batch)
       total = total + actor + critic + c.kl_coef * kl
       metrics[f"critic_loss_{i}"], metrics[f"kl_{i}"], metrics[f"entropy_{i}"] = critic, kl, ent
