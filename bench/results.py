@@ -16,6 +16,11 @@ import jax
 
 SCHEMA_VERSION = 1
 KINDS = ("run", "speed", "parity")
+# What the readers (leaderboard, plots, render, speed merging) index without checking.
+REQUIRED = {"run": ("run_id", "algo", "tasks", "family", "backend", "config", "curves", "reduced",
+                    "episodes_per_task", "device"),
+            "speed": ("rows", "device", "versions"),
+            "parity": ("rows",)}
 PACKAGES = ("jax", "jaxlib", "optax", "flax", "numpy", "mujoco", "mujoco-mjx", "mujoco-warp",
             "warp-lang", "brax")
 ROOT = Path(__file__).resolve().parent.parent / "results"
@@ -96,4 +101,10 @@ def load_json(path: str | Path, kind: str | None = None) -> dict[str, Any]:
                        f"reads schema {SCHEMA_VERSION} (re-run the command that made it)")
   if kind is not None and doc["kind"] != kind:
     raise ResultsError(f"{path}: a {doc['kind']!r} results file, expected {kind!r}")
+  missing = [k for k in REQUIRED.get(doc["kind"], ()) if k not in doc]
+  if doc["kind"] == "run" and not missing:
+    missing = [f"curves[{t!r}]" for t in doc["tasks"] if t not in doc["curves"]]
+  if missing:
+    raise ResultsError(f"{path}: a {doc['kind']!r} results file without {', '.join(missing)} "
+                       "(written by hand or by another tool? re-run the command that made it)")
   return doc

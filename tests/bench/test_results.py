@@ -99,6 +99,7 @@ def test_leaderboard_statistics():
     ("hello", "not a valid JSON results file"),
     ('{"schema": 99, "kind": "run"}', "results schema 99 is not supported"),
     ('{"algo": "mtac"}', "not a linkarm results file"),
+    ('{"schema": 1, "kind": "run", "algo": "mtac"}', "without run_id, tasks"),
 ])
 @pytest.mark.parametrize("command", ["leaderboard", "plot"])
 def test_unusable_results_files_are_rejected_in_one_line(root, content, message, command, capsys):
