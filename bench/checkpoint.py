@@ -29,7 +29,13 @@ def load(path: Path, state_like, logs_like_fn) -> tuple:
   with np.load(path) as f:
     meta = json.loads(str(f["meta"]))
     like = jax.tree.leaves(state_like)
-    leaves = [_from_numpy(f[f"s{i}"], ref) for i, ref in enumerate(like)]
+    stored = [f[f"s{i}"] for i in range(int(f["n_state"]))]
+    expected = [np.shape(_to_numpy(ref)) for ref in like]
+    if [x.shape for x in stored] != expected:
+      raise ValueError(f"{path}: the checkpoint's training state does not fit this run "
+                       f"({len(stored)} arrays, not the {len(expected)} of shapes this code builds); "
+                       "it was written by another version of linkarm: delete it or run without --resume")
+    leaves = [_from_numpy(x, ref) for x, ref in zip(stored, like)]
     state = jax.tree.unflatten(jax.tree.structure(state_like), leaves)
     logs_like = logs_like_fn(meta["chunks_done"])
     log_leaves = [f[f"l{i}"] for i in range(len(jax.tree.leaves(logs_like)))]

@@ -53,3 +53,15 @@ def test_sigkill_then_resume_gives_the_same_curves(tmp_path):
   out = proc.communicate(timeout=600)[0]
   assert proc.returncode == 0 and "finished already" in out, out
   assert {p: p.stat().st_mtime_ns for p in killed.glob("*.json")} == before
+
+
+def test_a_checkpoint_that_does_not_fit_the_run_is_refused_in_words(tmp_path):
+  import jax.numpy as jnp
+  import pytest
+  from bench import checkpoint
+  path = tmp_path / "run.npz"
+  checkpoint.save(path, {"w": jnp.zeros((2, 3))}, [], {"chunks_done": 0})
+  state, _, meta = checkpoint.load(path, {"w": jnp.ones((2, 3))}, lambda n: [])
+  assert meta["chunks_done"] == 0 and float(state["w"].sum()) == 0.0
+  with pytest.raises(ValueError, match="does not fit this run.*another version of linkarm"):
+    checkpoint.load(path, {"w": jnp.ones((2, 4))}, lambda n: [])
