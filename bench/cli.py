@@ -14,7 +14,14 @@ def parse_list(text: str, valid, what: str = "name") -> list[str]:
   bad = [x for x in items if x not in valid]
   if bad or not items:
     raise UsageError(f"unknown {what}(s) {bad or text!r}; valid: {', '.join(valid)}")
+  refuse_repeats(items, what)
   return items
+
+
+def refuse_repeats(items, what: str) -> None:
+  repeated = sorted({x for x in items if items.count(x) > 1})
+  if repeated:
+    raise UsageError(f"{what}(s) {', '.join(repeated)} listed more than once")
 
 
 def positive_int(text: str) -> int:

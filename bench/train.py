@@ -23,7 +23,7 @@ import envs
 from algos.config import Config
 from algos.train import Trainer
 from bench import checkpoint, results
-from bench.cli import UsageError, positive_int
+from bench.cli import UsageError, positive_int, refuse_repeats
 
 CURVE_POINTS = 200   # curves are stored as the mean over this many equal bins of episodes
 
@@ -228,14 +228,14 @@ def job_from_args(args, reduced: bool = False, **defaults) -> Job:
     raise UsageError(str(e)) from None
   if not names:
     raise UsageError(f"--algo: name at least one of {', '.join(algos.ALGOS)}")
-  if len(set(names)) < len(names):
-    raise UsageError(f"--algo {args.algo}: an algorithm is listed twice")
+  refuse_repeats(list(names), "algorithm")
   if args.family:
     tasks = tuple(f"{args.family}-{n}" for n in (2, 3, 4))
   else:
     tasks = tuple(args.tasks.split(",")) if args.tasks else ("reacher-2", "reacher-3", "reacher-4")
     for t in tasks:
       envs.parse_task(t)   # an unknown task or link count says what is valid
+    refuse_repeats(list(tasks), "task")
   if args.backend not in envs.BACKENDS:
     raise UsageError(f"unknown backend {args.backend!r}; valid backends: {', '.join(envs.BACKENDS)}")
   return Job(config, tuple(names), tasks, args.backend, args.seed, reduced,

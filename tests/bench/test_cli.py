@@ -20,7 +20,9 @@ BAD = [
     (["train", "--algo", "ppo"], "valid algorithms: a2c, mtac, distral-1col, distral-2col"),
     (["train", "--algo", "mtac@lr=2"], "field one of alpha, kl_coef"),
     (["train", "--algo", "mtac@alpha=2"], "alpha must be in [0, 1]"),
-    (["train", "--algo", "mtac,mtac"], "listed twice"),
+    (["train", "--algo", "mtac,mtac"], "algorithm(s) mtac listed more than once"),
+    (["train", "--tasks", "reacher-2,reacher-2"], "task(s) reacher-2 listed more than once"),
+    (["speed", "--backend", "mjx,mjx"], "backend(s) mjx listed more than once"),
     (["run", "--alpha-sweep", "0,2", "--no-speed"], "comma list of numbers in [0, 1]"),
     (["run", "--alpha-sweep", "0,2"], "comma list of numbers in [0, 1]"),   # before any speed point
     (["run", "--algo", "ppo"], "valid algorithms"),
