@@ -171,6 +171,10 @@ DEVIATIONS = (
     "every task plays its episode first and then each network takes one Adam step (the shared critic "
     "on all tasks' transitions together), so task i + 1 never sees a V0 updated by task i's episode "
     "of the same round (algos/train.py).",
+    "Every loss term (each critic's squared TD error, each actor's policy gradient, V0's Eq. 6 term of "
+    "each task) is the mean over the episode's transitions, where Eqs. 6-12 sum over them: with Adam "
+    "the overall scale matters little, but a transition weighs more in an episode that ends early, and "
+    "V0 weighs each task equally rather than by its episode's length (algos/base.py, algos/core.py).",
     "Runs with more than 1 episode per task per update (the `episodes/update` below) batch episodes "
     "to fill the hardware; the paper's Algorithm 1 updates after every episode.",
 )
