@@ -147,6 +147,8 @@ def add_parser(sub):
   p.add_argument("--families", default="reacher")
   p.add_argument("--updates", type=positive_int, default=5)
   p.add_argument("--out", default=str(results.ROOT / "speed"))
+  p.add_argument("--resume", action="store_true",
+                 help="skip the points the backend's file already holds from this device and these versions")
   p.set_defaults(run=main)
 
 
@@ -171,8 +173,12 @@ def main(args: argparse.Namespace) -> None:
     return
   for backend in backends:
     path, rows = out / f"{backend}.json", []
+    measured = {_POINT["physics"](r) for r in _mergeable(path)} if args.resume else set()
     for task in tasks:
       for b in batches:
+        if (envs.TASKS.index(task), b) in measured:
+          print(f"{backend:>16} {task:<10} B={b:<7} measured already (--resume)", flush=True)
+          continue
         row = measure_point(task, backend, b, args.steps)
         rows.append(row)
         if "unsupported" in row:
@@ -208,17 +214,23 @@ def write_merged(path: Path, rows: list[dict], complete: bool, mode: str = "phys
   Every row records the command that measured it."""
   here = results.provenance()
   rows = [{**r, "command": r.get("command", here["command"])} for r in rows]
-  kept = []
-  if path.exists():
-    old = results.load_json(path, "speed")
-    if (old.get("device"), old.get("versions")) == (here["device"], here["versions"]):
-      done = {_POINT[mode](r) for r in rows}
-      kept = [{**r, "command": r.get("command", old.get("command"))} for r in old["rows"]
-              if _POINT[mode](r) not in done]
-    elif complete:
-      print(f"{path}: replacing the points of an earlier file from another device or package versions")
+  done = {_POINT[mode](r) for r in rows}
+  kept = [r for r in _mergeable(path) if _POINT[mode](r) not in done]
+  if complete and path.exists() and not _mergeable(path):
+    print(f"{path}: replacing the points of an earlier file from another device or package versions")
   return results.write_json(path, "speed", {"mode": mode, "rows": sorted(kept + rows, key=_POINT[mode]),
                                              "complete": complete, **here})
+
+
+def _mergeable(path: Path) -> list[dict]:
+  """The rows of an earlier file at `path` that a new call may keep: from this device and these
+  package versions, and measured under the backend names of today (not a relabelled file)."""
+  if not path.exists():
+    return []
+  old, here = results.load_json(path, "speed"), results.provenance()
+  if (old["device"], old["versions"]) != (here["device"], here["versions"]) or "relabelled" in old:
+    return []
+  return [{**r, "command": r.get("command", old.get("command"))} for r in old["rows"]]
 
 
 def _summary(out: Path) -> None:

@@ -135,6 +135,32 @@ def test_speed_points_merge_over_calls(tmp_path, monkeypatch):
   assert [r["task"] for r in results.load_json(path, "speed")["rows"]] == ["reacher-4"]
 
 
+def test_speed_resume_measures_only_the_missing_points(tmp_path, monkeypatch, capsys):
+  """`bench speed --resume` fills in a matrix over calls; a file whose rows were relabelled by hand
+  (not measured under today's names) is neither kept nor counted as measured."""
+  from bench import speed
+  measured = []
+  def fake_point(task, backend, batch, steps):
+    measured.append((task, batch))
+    return {"task": task, "backend": backend, "batch": batch, "raw_steps_per_s": 1.0,
+            "env_steps_per_s": 1.0, "env_over_raw_cost": 1.0, "compile_s": {"raw": 0.0, "env": 0.0},
+            "nonfinite_worlds": 0, "valid": True}
+  monkeypatch.setattr(speed, "measure_point", fake_point)
+  argv = ["speed", "--backend", "mjx", "--tasks", "reacher-2,reacher-3", "--batch", "1,8", "--no-rollout",
+          "--out", str(tmp_path), "--resume"]
+  path = tmp_path / results.card_slug() / "mjx.json"
+  speed.write_merged(path, [fake_point("reacher-2", "mjx", 8, 1)], complete=True)
+  measured.clear()
+  assert main(argv) == 0
+  assert measured == [("reacher-2", 1), ("reacher-3", 1), ("reacher-3", 8)]
+  assert len(results.load_json(path, "speed")["rows"]) == 4
+  doc = json.loads(path.read_text())
+  path.write_text(json.dumps({**doc, "relabelled": "renamed by a script"}))
+  measured.clear()
+  assert main(argv) == 0 and len(measured) == 4
+  assert "relabelled" not in json.loads(path.read_text())
+
+
 def test_speed_records_a_task_the_backend_cannot_express(tmp_path, capsys):
   """brax-positional ignores joint damping: the point is recorded as unsupported, with the
   reason, and shown so in the leaderboard's matrix, never measured on a changed task."""
