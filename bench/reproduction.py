@@ -15,10 +15,12 @@ OPTIMUM = 0.9   # "reaches the optimum": final success of at least 90%
 
 
 def _faithfulness(run):
-  """Sort key: the run closest to the paper's protocol first (1 episode per update, then the
-  most seeds and episodes)."""
+  """Sort key: the run closest to the paper's protocol first (1 episode per update, the paper's
+  episode budget, then the most seeds and episodes)."""
+  from bench.study import BUDGETS
   c = run["config"]
-  return (c.get("num_envs", 1), -c.get("seeds", 0), -c.get("episodes", 0), run["run_id"])
+  off_budget = c.get("episodes", 0) != BUDGETS.get(run["family"], c.get("episodes", 0))
+  return (c.get("num_envs", 1), off_budget, -c.get("seeds", 0), -c.get("episodes", 0), run["run_id"])
 
 
 def _index(runs):

@@ -224,3 +224,13 @@ def test_a_run_whose_every_seed_diverged_is_left_out_not_fatal(root, capsys):
   assert main(["leaderboard", "--results", str(root)]) == 0
   assert "left out dead.json: every seed went non-finite" in capsys.readouterr().err
   assert "distral-1col" not in (root / "LEADERBOARD.md").read_text().split("## Reduced runs")[0]
+
+
+def test_report_prefers_the_paper_budget_over_more_seeds():
+  """Of two full runs of one algorithm, REPRODUCTION.md judges the one at the paper's episode budget
+  (Reacher: 3000), even when a shorter run has more seeds."""
+  from bench import reproduction
+  paper = {**fake_run("a2c", seeds=5), "run_id": "a2c_paper", "config": {"seeds": 5, "episodes": 3000}}
+  short = {**fake_run("a2c", seeds=20), "run_id": "a2c_short", "config": {"seeds": 20, "episodes": 500}}
+  for runs in ([paper, short], [short, paper]):
+    assert reproduction._index(runs)[("mjx", "reacher-2", "a2c")][1]["run_id"] == "a2c_paper"
