@@ -64,8 +64,11 @@ def measure_physics(task: str, backend: str, batch: int, steps: int) -> dict:
     state = jax.lax.fori_loop(0, steps, lambda _, s: wrapped.step(s, ctrl), state)
     return state.obs, state.reward
 
-  c_raw, t_raw, (q, v) = _timed(raw, keys, ctrl)
-  c_env, t_env, (obs, rew) = _timed(full, keys, ctrl)
+  try:
+    c_raw, t_raw, (q, v) = _timed(raw, keys, ctrl)
+    c_env, t_env, (obs, rew) = _timed(full, keys, ctrl)
+  finally:   # a matrix of 45 points per process: Warp's Data at B = 131072 is gigabytes
+    env.physics.release()
   nonfinite = int((~np.isfinite(np.asarray(q)).all(-1) | ~np.isfinite(np.asarray(v)).all(-1)).sum()
                   + (~np.isfinite(np.asarray(obs)).all(-1)).sum())
   n = batch * steps

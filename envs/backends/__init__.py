@@ -25,6 +25,9 @@ class Physics:
   step: Callable[[PhysicsState, jax.Array], PhysicsState]  # (state, ctrl) -> state
   qpos: Callable[[PhysicsState], jax.Array]
   qvel: Callable[[PhysicsState], jax.Array]
+  # Frees what a backend holds outside JAX's buffers (warp: a Warp Data per batch size, which
+  # nothing else frees: the jitted callables keep them alive); the physics must not be stepped after.
+  release: Callable[[], None] = lambda: None
 
 
 @dataclasses.dataclass(frozen=True)

@@ -220,4 +220,8 @@ def make(mj_model, frame_skip: int) -> Physics:
                          f"{x.shape}); vmap it for batches")
     return WarpState(*single(state.qpos, state.qvel, state.qacc_warmstart, ctrl))
 
-  return Physics(init, step, qpos=lambda s: s.qpos, qvel=lambda s: s.qvel)
+  def release():
+    wp.synchronize_device(device)   # no kernel of a graph still reading a Data
+    datas.clear()
+
+  return Physics(init, step, qpos=lambda s: s.qpos, qvel=lambda s: s.qvel, release=release)
