@@ -158,13 +158,18 @@ def speed(docs: list[dict], out: Path) -> list[Path]:
     # One panel per device: a card's and a CPU's speeds differ by orders of magnitude.
     devices = sorted({k[1] for k in series if k[0] == family})
     fig, axes = plt.subplots(1, len(devices), figsize=(6.5 * len(devices), 4.5), squeeze=False)
+    # One colour per backend (the comparison), one line style per link count.
+    backends = sorted({k[2] for k in series if k[0] == family})
+    colour = {b: f"C{i}" for i, b in enumerate(backends)}
+    style = {"2": ("-", "o"), "3": ("--", "s"), "4": (":", "^")}
     for ax, device in zip(axes[0], devices):
       for (fam, dev, backend, task), pts in sorted(series.items()):
         if (fam, dev) != (family, device):
           continue
         pts = sorted(pts)
         b, s, _ = zip(*pts)
-        ax.loglog(b, s, marker="o", label=f"{backend} {task}")
+        line, marker = style.get(task.rsplit("-", 1)[1], ("-", "o"))
+        ax.loglog(b, s, linestyle=line, marker=marker, color=colour[backend], label=f"{backend} {task}")
         bad = [(x, y) for x, y, v in pts if not v]
         if bad:
           ax.scatter(*zip(*bad), marker="x", s=80, color="k", zorder=5)
