@@ -217,9 +217,9 @@ def write_merged(path: Path, rows: list[dict], complete: bool, mode: str = "phys
   Every row records the command that measured it."""
   here = results.provenance()
   rows = [{**r, "command": r.get("command", here["command"])} for r in rows]
-  done = {_POINT[mode](r) for r in rows}
-  kept = [r for r in _mergeable(path) if _POINT[mode](r) not in done]
-  if complete and path.exists() and not _mergeable(path):
+  done, earlier = {_POINT[mode](r) for r in rows}, _mergeable(path)
+  kept = [r for r in earlier if _POINT[mode](r) not in done]
+  if complete and path.exists() and not earlier:
     print(f"{path}: replacing the points of an earlier file from another device or package versions")
   return results.write_json(path, "speed", {"mode": mode, "rows": sorted(kept + rows, key=_POINT[mode]),
                                              "complete": complete, **here})
