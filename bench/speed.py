@@ -88,6 +88,18 @@ def measure_point(task: str, backend: str, batch: int, steps: int) -> dict:
     return {"task": task, "backend": backend, "batch": batch, "unsupported": str(e), "valid": False}
 
 
+def print_point(row: dict) -> None:
+  """The progress line of one `measure_point` row."""
+  head = f"{row['backend']:>16} {row['task']:<10} B={row['batch']:<7}"
+  if "unsupported" in row:
+    print(f"{head} unsupported: {row['unsupported'][:90]}", flush=True)
+    return
+  flag = "" if row["valid"] else f"  NONFINITE in {row['nonfinite_worlds']} worlds: not a valid result"
+  print(f"{head} raw {row['raw_steps_per_s']:.3g}/s  env {row['env_steps_per_s']:.3g}/s  env/raw cost "
+        f"{row['env_over_raw_cost']:.2f}  compile {row['compile_s']['raw']:.1f}+{row['compile_s']['env']:.1f} s"
+        f"{flag}", flush=True)
+
+
 def measure_rollout(task: str, batch: int, steps: int) -> dict:
   """MuJoCo C through mujoco.rollout on every host core: control steps/s."""
   spec = envs.parse_task(task)
@@ -176,23 +188,17 @@ def main(args: argparse.Namespace) -> None:
     return
   for backend in backends:
     path, rows = out / f"{backend}.json", []
-    measured = {_POINT["physics"](r) for r in _mergeable(path)} if args.resume else set()
+    measured = {_POINT["physics"](r) for r in _mergeable(path, results.provenance())} if args.resume else set()
     for task in tasks:
       for b in batches:
-        if (envs.TASKS.index(task), b) in measured:
+        if _POINT["physics"]({"task": task, "batch": b}) in measured:
           print(f"{backend:>16} {task:<10} B={b:<7} measured already (--resume)", flush=True)
           continue
-        row = measure_point(task, backend, b, args.steps)
-        rows.append(row)
-        if "unsupported" in row:
-          print(f"{backend:>16} {task:<10} B={b:<7} unsupported: {row['unsupported'][:90]}", flush=True)
-          continue
-        # Rewritten (atomically) after every point: a run cut short keeps what it measured.
-        write_merged(path, rows, complete=False)
-        flag = "" if row["valid"] else f"  NONFINITE in {row['nonfinite_worlds']} worlds: not a valid result"
-        print(f"{backend:>16} {task:<10} B={b:<7} raw {row['raw_steps_per_s']:.3g}/s  env "
-              f"{row['env_steps_per_s']:.3g}/s  env/raw cost {row['env_over_raw_cost']:.2f}  "
-              f"compile {row['compile_s']['raw']:.1f}+{row['compile_s']['env']:.1f} s{flag}", flush=True)
+        rows.append(row := measure_point(task, backend, b, args.steps))
+        if "unsupported" not in row:
+          # Rewritten (atomically) after every point: a run cut short keeps what it measured.
+          write_merged(path, rows, complete=False)
+        print_point(row)
     print(f"wrote {write_merged(path, rows, complete=True)}" if rows else f"{backend}: nothing measured")
   if not args.no_rollout:   # the MuJoCo C baseline: once per call, in its own file
     rows = []
@@ -217,7 +223,7 @@ def write_merged(path: Path, rows: list[dict], complete: bool, mode: str = "phys
   Every row records the command that measured it."""
   here = results.provenance()
   rows = [{**r, "command": r.get("command", here["command"])} for r in rows]
-  done, earlier = {_POINT[mode](r) for r in rows}, _mergeable(path)
+  done, earlier = {_POINT[mode](r) for r in rows}, _mergeable(path, here)
   kept = [r for r in earlier if _POINT[mode](r) not in done]
   if complete and path.exists() and not earlier:
     print(f"{path}: replacing the points of an earlier file from another device or package versions")
@@ -225,12 +231,13 @@ def write_merged(path: Path, rows: list[dict], complete: bool, mode: str = "phys
                                              "complete": complete, **here})
 
 
-def _mergeable(path: Path) -> list[dict]:
-  """The rows of an earlier file at `path` that a new call may keep: from this device and these
-  package versions, and measured under the backend names of today (not a relabelled file)."""
+def _mergeable(path: Path, here: dict) -> list[dict]:
+  """The rows of an earlier file at `path` that a new call may keep: from the device and package
+  versions of `here` (results.provenance()), and measured under the backend names of today (not a
+  relabelled file)."""
   if not path.exists():
     return []
-  old, here = results.load_json(path, "speed"), results.provenance()
+  old = results.load_json(path, "speed")
   if (old["device"], old["versions"]) != (here["device"], here["versions"]) or "relabelled" in old:
     return []
   return [{**r, "command": r.get("command", old.get("command"))} for r in old["rows"]]

@@ -89,9 +89,8 @@ def main(args: argparse.Namespace) -> None:
     rows = []
     for task in (f"{f}-2" for f in (families[:1] if args.quick else families)):
       for b in batches:
-        rows.append(r := speed.measure_point(task, args.backend, b, 50 if args.quick else 100))
-        print(f"speed {args.backend} {task} B={b}: " + ("unsupported" if "unsupported" in r else
-              f"env {r['env_steps_per_s']:.3g} steps/s{'' if r['valid'] else ' NONFINITE'}"))
+        rows.append(row := speed.measure_point(task, args.backend, b, 50 if args.quick else 100))
+        speed.print_point(row)
     out = root / "speed" / results.card_slug()
     if args.quick:
       results.write_json(out / f"{args.backend}_quick.json", "speed",
