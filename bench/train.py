@@ -86,10 +86,11 @@ def train(job: Job, out_dir: Path = results.ROOT / "runs", checkpoint_dir: Path 
     if len(logs) < n_chunks:   # every run can be resumed after a kill (--resume)
       checkpoint.save(ckpt, state, logs, {"chunks_done": len(logs), "run_id": job.run_id})
   bar.close()
-  if np.asarray(state.failure).any():   # the frozen seeds; the others trained on to the end
-    _report_failure(job, np.asarray(state.failure))
+  failure = np.asarray(state.failure)   # [seeds, algos]
+  if failure.any():   # the frozen seeds; the others trained on to the end
+    _report_failure(job, failure)
   wall = time.perf_counter() - started
-  paths = _write(job, trainer, logs, np.asarray(state.failure), state.params, wall, compile_s or 0.0, out_dir)
+  paths = _write(job, trainer, logs, failure, state.params, wall, compile_s or 0.0, out_dir)
   if ckpt.exists() and len(logs) == n_chunks:
     ckpt.unlink()
   return paths
@@ -228,14 +229,14 @@ def job_from_args(args, reduced: bool = False, **defaults) -> Job:
     raise UsageError(str(e)) from None
   if not names:
     raise UsageError(f"--algo: name at least one of {', '.join(algos.ALGOS)}")
-  refuse_repeats(list(names), "algorithm")
+  refuse_repeats(names, "algorithm")
   if args.family:
     tasks = tuple(f"{args.family}-{n}" for n in (2, 3, 4))
   else:
     tasks = tuple(args.tasks.split(",")) if args.tasks else ("reacher-2", "reacher-3", "reacher-4")
     for t in tasks:
       envs.parse_task(t)   # an unknown task or link count says what is valid
-    refuse_repeats(list(tasks), "task")
+    refuse_repeats(tasks, "task")
   if args.backend not in envs.BACKENDS:
     raise UsageError(f"unknown backend {args.backend!r}; valid backends: {', '.join(envs.BACKENDS)}")
   return Job(config, tuple(names), tasks, args.backend, args.seed, reduced,
