@@ -30,7 +30,7 @@ def load(path: Path, state_like, logs_like_fn) -> tuple:
     meta = json.loads(str(f["meta"]))
     like = jax.tree.leaves(state_like)
     stored = [f[f"s{i}"] for i in range(int(f["n_state"]))]
-    expected = [np.shape(_to_numpy(ref)) for ref in like]
+    expected = [_stored_shape(ref) for ref in like]
     if [x.shape for x in stored] != expected:
       raise ValueError(f"{path}: the checkpoint's training state does not fit this run "
                        f"({len(stored)} arrays, not the {len(expected)} of shapes this code builds); "
@@ -41,6 +41,13 @@ def load(path: Path, state_like, logs_like_fn) -> tuple:
     log_leaves = [f[f"l{i}"] for i in range(len(jax.tree.leaves(logs_like)))]
     logs = jax.tree.unflatten(jax.tree.structure(logs_like), log_leaves)
   return state, logs, meta
+
+
+def _stored_shape(ref) -> tuple:
+  """The shape `_to_numpy(ref)` has, without copying ref to the host."""
+  if jax.dtypes.issubdtype(ref.dtype, jax.dtypes.prng_key):
+    return jax.eval_shape(jax.random.key_data, ref).shape
+  return ref.shape
 
 
 def _to_numpy(x):
