@@ -203,22 +203,55 @@ def alpha_tables(rows: list[dict]) -> list[str]:
 
 def ranking_tables(rows: list[dict]) -> list[str]:
   """Does the ranking of the paper's algorithms (alpha 0.5) hold across backends? Per task, the
-  algorithms ordered by final success on each backend that ran all of them with one protocol."""
+  algorithms ordered by final success on each backend that ran two or more of them with one
+  protocol (of several runs, the one with the most seeds), then per pair of backends which pairs
+  of algorithms swap order, and whether a swap is settled (both differences' 95% CIs exclude 0)
+  or within noise."""
   groups = defaultdict(lambda: defaultdict(dict))
-  for r in sorted(rows, key=lambda r: -r["seeds"]):   # of several runs, the one with the most seeds
+  for r in sorted(rows, key=lambda r: -r["seeds"]):
     if r["alpha"] == PAPER_ALPHA or not r["algo"].startswith("mtac"):
-      groups[(r["task"], r["episodes"], r["per_update"])][r["backend"]].setdefault(r["algo"], r["success"])
-  out = []
+      groups[(r["task"], r["episodes"], r["per_update"])][r["backend"]].setdefault(r["algo"], r)
+  table, verdicts = [], []
   for (task, episodes, per_update), by_backend in sorted(groups.items()):
-    complete = {b: a for b, a in by_backend.items() if len(a) >= 2}
+    complete = {b: a for b, a in sorted(by_backend.items()) if len(a) >= 2}
     if len(complete) < 2:
       continue
-    if not out:
-      out += ["| task | episodes (per update) | backend | ranking by final success |", "|---|---|---|---|"]
-    for backend, by_algo in sorted(complete.items()):
-      ranking = " > ".join(f"{a} ({s:.2f})" for a, s in sorted(by_algo.items(), key=lambda x: -x[1]))
-      out.append(f"| {task} | {episodes} ({per_update}) | {backend} | {ranking} |")
-  return out + [""] if out else []
+    for backend, by_algo in complete.items():
+      ranked = sorted(by_algo.values(), key=lambda r: -r["success"])
+      seeds = "/".join(sorted({str(r["seeds"]) for r in ranked}))
+      order = " > ".join(f"{r['algo']} {_ci(r['success'], r['success_ci'])}" for r in ranked)
+      table.append(f"| {task} | {episodes} ({per_update}) | {backend} | {seeds} | {order} |")
+    verdicts += [f"- {task} ({episodes} episodes, {per_update} per update): {v}"
+                 for v in _swaps(complete)]
+  if not table:
+    return []
+  return (["| task | episodes (per update) | backend | seeds | ranking by final success [95% CI] |",
+           "|---|---|---|---|---|"] + table + ["", "Pairs of algorithms whose order differs between two "
+           "backends (a swap is settled when the difference's 95% CI excludes 0 on both):", ""]
+          + verdicts + [""])
+
+
+def _swaps(by_backend: dict[str, dict[str, dict]]) -> list[str]:
+  """One line per pair of backends: the pairs of their common algorithms in a different order."""
+  out = []
+  backends = list(by_backend)
+  for i, b1 in enumerate(backends):
+    for b2 in backends[i + 1:]:
+      common = sorted(set(by_backend[b1]) & set(by_backend[b2]))
+      pairs = [(x, y) for j, x in enumerate(common) for y in common[j + 1:]]
+      settled, noisy = [], []
+      for x, y in pairs:
+        d1, d2 = (contrast_ci([(1, by_backend[b][x]["success_seeds"]), (-1, by_backend[b][y]["success_seeds"])])
+                  for b in (b1, b2))
+        if np.sign(d1[0]) != np.sign(d2[0]):
+          clear = all(d[1] > 0 or d[2] < 0 for d in (d1, d2))
+          (settled if clear else noisy).append(f"{x}/{y} ({d1[0]:+.2f} on {b1}, {d2[0]:+.2f} on {b2})")
+      if not settled and not noisy:
+        out.append(f"{b1} vs {b2}: the same order of all {len(pairs)} pairs.")
+      else:
+        kinds = [f"{name}: {', '.join(swaps)}" for name, swaps in (("settled", settled), ("within noise", noisy)) if swaps]
+        out.append(f"{b1} vs {b2}: {len(settled) + len(noisy)} of {len(pairs)} pairs swap; {'; '.join(kinds)}.")
+  return out
 
 
 def _versions(doc: dict) -> str:

@@ -4,6 +4,7 @@ leaderboard and plots are a pure function of the files."""
 import json
 import re
 import sys
+import zlib
 
 import numpy as np
 import pytest
@@ -13,7 +14,7 @@ from bench.__main__ import main
 
 
 def fake_run(algo, seeds=4, points=20, reduced=False, level=0.5, backend="mjx", config=None):
-  rng = np.random.default_rng(hash(algo) % 2**32)
+  rng = np.random.default_rng(zlib.crc32(f"{algo} {backend} {level}".encode()))   # hash() varies per process
   episodes = list(range(5, 5 * points + 1, 5))
   curves = {f"reacher-{n}": {
       "episodes": episodes,
@@ -71,7 +72,11 @@ def test_alpha_sweep_and_cross_backend_ranking(tmp_path, capsys):
   assert "| task | alpha 0 | alpha 0.5 |" in sweep and "| reacher-4 |" in sweep
   assert "| reacher-2 | mtac (alpha 0) | mjx |" in board
   ranking = board.split("## Ranking across backends")[1].split("## Speed")[0]
-  assert "| reacher-2 | 100 (1) | mjx | mtac (" in ranking and "| reacher-2 | 100 (1) | warp | a2c (" in ranking
+  assert re.search(r"\| reacher-2 \| 100 \(1\) \| mjx \| 4 \| mtac 0\.\d\d \[.*\] > a2c", ranking)
+  assert re.search(r"\| reacher-2 \| 100 \(1\) \| warp \| 4 \| a2c 0\.\d\d \[.*\] > mtac", ranking)
+  # MT-AC leads on mjx (0.9 vs 0.5) and trails on warp (0.3 vs 0.6), 4 seeds of noise 0.1 each: settled.
+  assert re.search(r"- reacher-2 \(100 episodes, 1 per update\): mjx vs warp: 1 of 1 pairs swap; "
+                   r"settled: a2c/mtac \(-0\.\d\d on mjx, \+0\.\d\d on warp\)", ranking)
   # The report uses the paper's MT-AC (alpha 0.5, 1 episode per update), not the sweep or the
   # batched run: with those, MT-AC would trail A2C.
   report = (tmp_path / "REPRODUCTION.md").read_text()
