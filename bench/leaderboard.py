@@ -132,7 +132,7 @@ def task_row(run: dict, task: str) -> dict:
       "success_seeds": fs,
       # Per seed: mean success over the run (area under the success curve / episodes), how fast it learns.
       "auc_seeds": (auc := area_under(success, episodes)),
-      "return": float(fr.mean()), "return_ci": bootstrap_ci(fr),
+      "return": float(fr.mean()), "return_ci": bootstrap_ci(fr), "return_seeds": fr,
       "to50": episodes_to(episodes, mean_curve, 0.5), "to90": episodes_to(episodes, mean_curve, 0.9),
       "auc": float(auc.mean()),   # the same per-seed areas that REPRODUCTION.md's CIs resample
       "device": run["device"], "nonfinite": len(run.get("nonfinite", [])),

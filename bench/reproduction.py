@@ -12,6 +12,9 @@ import numpy as np
 from bench import leaderboard
 
 OPTIMUM = 0.9   # "reaches the optimum": final success of at least 90%
+# Below this final success on every task of a family, success rates say nothing about the ranking
+# (every algorithm fails alike) and a claim about that family is judged on final return instead.
+SUCCESS_FLOOR = 0.1
 
 
 def _faithfulness(run):
@@ -44,13 +47,17 @@ def _fmt(row):
   return f"{row['success']:.2f} [{row['success_ci'][0]:.2f}, {row['success_ci'][1]:.2f}]"
 
 
+def _fmt_return(row):
+  return f"{row['return']:.1f} [{row['return_ci'][0]:.1f}, {row['return_ci'][1]:.1f}]"
+
+
 def _verdict(ok):
   return "holds" if ok else "does not hold"
 
 
 def _tested(parts) -> tuple[str, str]:
   """(measured, verdict) of a claim made of comparisons, each (label, terms, kind): the contrast
-  sum(coef * mean of a per-seed score: final success, or area under the success curve) over
+  sum(coef * mean of a per-seed score: final success or return, or area under the success curve) over
   independent runs, which the claim says is > 0 (kind
   "greater") or not below 0 (kind "not_worse", e.g. no negative transfer). A comparison is borne
   out when its 95% bootstrap CI is on the claimed side of 0, and contradicted when it is wholly on
@@ -142,14 +149,20 @@ def claims(idx, backend):
   claim = "Grasp: MT-AC about equal to A2C (no negative transfer), better on 4 links; both Distral variants hurt"
   g = {n: [get(f"grasp-{n}", x) for x in ("a2c", "mtac", "distral-1col", "distral-2col")] for n in (2, 3, 4)}
   if all(all(v) for v in g.values()):
-    s = lambda n, k: g[n][k][0]["success_seeds"]   # k: 0 A2C, 1 MT-AC, 2 Distral_1col, 3 Distral_2col
+    rows = [r for v in g.values() for r, _ in v]
+    score = "success_seeds" if max(r["success"] for r in rows) >= SUCCESS_FLOOR else "return_seeds"
+    s = lambda n, k: g[n][k][0][score]   # k: 0 A2C, 1 MT-AC, 2 Distral_1col, 3 Distral_2col
+    fmt = _fmt if score == "success_seeds" else _fmt_return
     measured, verdict = _tested(
         [(f"grasp-{n} MT-AC minus A2C", [(1, s(n, 1)), (-1, s(n, 0))], "not_worse") for n in (2, 3)]
         + [("grasp-4 MT-AC minus A2C", [(1, s(4, 1)), (-1, s(4, 0))], "greater")]
         + [(f"grasp-{n} A2C minus {name}", [(1, s(n, 0)), (-1, s(n, k))], "greater")
            for n in (2, 3, 4) for k, name in ((2, "1col"), (3, "2col"))])
-    out.append((claim, "; ".join(f"grasp-{n}: A2C {_fmt(v[0][0])}, MT-AC {_fmt(v[1][0])}, 1col {_fmt(v[2][0])}, "
-                                 f"2col {_fmt(v[3][0])}" for n, v in g.items()) + "; " + measured, verdict))
+    basis = ("final success" if score == "success_seeds" else
+             f"final return, since no algorithm's final success reaches {SUCCESS_FLOOR:.0%} on any Grasp task")
+    out.append((claim, f"({basis}) " + "; ".join(
+        f"grasp-{n}: A2C {fmt(v[0][0])}, MT-AC {fmt(v[1][0])}, 1col {fmt(v[2][0])}, 2col {fmt(v[3][0])}"
+        for n, v in g.items()) + "; " + measured, verdict))
   else:
     out.append((claim, "not measured", "-"))
   return out

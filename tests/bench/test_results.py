@@ -13,15 +13,16 @@ from bench import leaderboard, results
 from bench.__main__ import main
 
 
-def fake_run(algo, seeds=4, points=20, reduced=False, level=0.5, backend="mjx", config=None):
+def fake_run(algo, seeds=4, points=20, reduced=False, level=0.5, backend="mjx", config=None, family="reacher",
+             ret=-30.0):
   rng = np.random.default_rng(zlib.crc32(f"{algo} {backend} {level}".encode()))   # hash() varies per process
   episodes = list(range(5, 5 * points + 1, 5))
-  curves = {f"reacher-{n}": {
+  curves = {f"{family}-{n}": {
       "episodes": episodes,
       "success": np.clip(rng.normal(level, 0.1, (seeds, points)), 0, 1).round(4).tolist(),
-      "return": rng.normal(-30, 3, (seeds, points)).round(3).tolist(), "env_steps": 1.0}
+      "return": rng.normal(ret, 3, (seeds, points)).round(3).tolist(), "env_steps": 1.0}
       for n in (2, 3, 4)}
-  return {"run_id": f"{algo}_x", "algo": algo, "tasks": list(curves), "family": "reacher",
+  return {"run_id": f"{algo}_x", "algo": algo, "tasks": list(curves), "family": family,
           "backend": backend, "reduced": reduced, "seed": 0, "config": config or {}, "updates": points,
           "episodes_per_task": 5 * points, "curves": curves, "nonfinite": [],
           "timing": {}, "device": "cpu-2cores", "versions": {"jax": "0", "mujoco": "0"},
@@ -239,3 +240,16 @@ def test_report_prefers_the_paper_budget_over_more_seeds():
   short = {**fake_run("a2c", seeds=20), "run_id": "a2c_short", "config": {"seeds": 20, "episodes": 500}}
   for runs in ([paper, short], [short, paper]):
     assert reproduction._index(runs)[("mjx", "reacher-2", "a2c")][1]["run_id"] == "a2c_paper"
+
+
+def test_grasp_claim_is_judged_on_return_when_no_algorithm_succeeds(tmp_path):
+  """Success 0 everywhere ranks nothing: the Grasp claim then compares final returns, and says so."""
+  returns = {"a2c": -40.0, "mtac": -20.0, "distral-1col": -60.0, "distral-2col": -60.0}
+  for algo, ret in returns.items():
+    run = fake_run(algo, level=0.0, family="grasp", ret=ret)
+    results.write_json(tmp_path / "runs" / f"{algo}.json", "run", {**run, "run_id": f"{algo}_grasp"})
+  assert main(["leaderboard", "--results", str(tmp_path)]) == 0
+  [line] = [l for l in (tmp_path / "REPRODUCTION.md").read_text().splitlines() if l.startswith("| Grasp:")]
+  assert "(final return, since no algorithm's final success reaches 10% on any Grasp task)" in line
+  assert re.search(r"grasp-4 MT-AC minus A2C: \+[12]\d\.\d\d \[.*?\] \(borne out\)", line), line   # about +20
+  assert line.endswith("| holds |"), line
