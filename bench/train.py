@@ -11,6 +11,7 @@ import argparse
 import dataclasses
 import hashlib
 import json
+import sys
 import time
 from pathlib import Path
 
@@ -72,8 +73,7 @@ def train(job: Job, out_dir: Path = results.ROOT / "runs", checkpoint_dir: Path 
     state, logs, meta = checkpoint.load(ckpt, state, lambda n: [abstract] * n)
     logs = list(logs)
     print(f"resumed {job.run_id} at update {meta['chunks_done'] * chunk} of {n_chunks * chunk}")
-  bar = tqdm(total=n_chunks * chunk, initial=len(logs) * chunk, unit="upd", disable=not progress,
-             desc=f"{'+'.join(job.algos)} on {','.join(job.tasks)} [{job.backend}]", dynamic_ncols=True)
+  bar = _progress_bar(job, total=n_chunks * chunk, initial=len(logs) * chunk, enabled=progress)
   while len(logs) < n_chunks:
     t0 = time.perf_counter()
     state, chunk_logs = trainer.run_chunk(state)
@@ -81,8 +81,8 @@ def train(job: Job, out_dir: Path = results.ROOT / "runs", checkpoint_dir: Path 
     if compile_s is None:
       compile_s = time.perf_counter() - t0
     logs.append(chunk_logs)
+    bar.set_postfix(_postfix(job, chunk_logs), refresh=False)
     bar.update(chunk)
-    bar.set_postfix(_postfix(job, chunk_logs))
     if len(logs) < n_chunks:   # every run can be resumed after a kill (--resume)
       checkpoint.save(ckpt, state, logs, {"chunks_done": len(logs), "run_id": job.run_id})
   bar.close()
@@ -96,11 +96,40 @@ def train(job: Job, out_dir: Path = results.ROOT / "runs", checkpoint_dir: Path 
   return paths
 
 
+def _progress_bar(job, total: int, initial: int, enabled: bool) -> tqdm:
+  """A live bar on a terminal; in a log file (nohup, a cluster job) one plain line per minute at
+  most and at the end, instead of a bar redrawn with carriage returns into one endless line."""
+  desc = f"{'+'.join(job.algos)} on {','.join(job.tasks)} [{job.backend}]"
+  if sys.stderr.isatty():
+    return tqdm(total=total, initial=initial, unit="upd", disable=not enabled, desc=desc, dynamic_ncols=True)
+  return tqdm(total=total, initial=initial, unit="upd", disable=not enabled, desc=desc, ncols=0,
+              mininterval=60, maxinterval=float("inf"), file=_Lines(sys.stderr))
+
+
+class _Lines:
+  """A file for tqdm that ends each of its redraws with a newline instead of a carriage return."""
+
+  def __init__(self, stream):
+    self.stream = stream
+
+  def write(self, text: str):
+    text = text.replace("\r", "").strip()
+    if text:
+      self.stream.write(text + "\n")
+
+  def flush(self):
+    self.stream.flush()
+
+
 def _postfix(job, chunk_logs) -> dict:
+  """Per algorithm, success and return over the chunk's episodes (every task, seed and update of
+  the chunk: the last episode alone reads 0 or 1/(tasks x seeds) and hides slow progress)."""
   out = {}
   for a, name in enumerate(job.algos):
-    succ = np.nanmean([np.asarray(t["success"])[:, -1].mean() for t in chunk_logs[a]["tasks"]])
-    out[name] = f"{succ:.2f}"
+    tasks = chunk_logs[a]["tasks"]
+    succ = np.nanmean([np.asarray(t["success"]).mean() for t in tasks])
+    ret = np.nanmean([np.asarray(t["return"]).mean() for t in tasks])
+    out[name] = f"{succ:.2f}/{ret:.0f}"
   return out
 
 

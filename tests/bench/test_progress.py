@@ -1,0 +1,27 @@
+"""`bench train`'s progress: readable in a log file, and a summary of the whole chunk."""
+
+import numpy as np
+
+from algos.config import Config
+from bench import train
+
+
+def test_progress_in_a_log_file_is_plain_lines(capsys):
+  """stderr is not a terminal under pytest, as in a nohup or cluster log: no carriage returns."""
+  job = train.Job(Config(), ("a2c",), ("reacher-2",), "mjx")
+  bar = train._progress_bar(job, total=10, initial=0, enabled=True)
+  for _ in range(10):
+    bar.update(1)
+  bar.close()
+  err = capsys.readouterr().err
+  assert "\r" not in err and err.endswith("\n")
+  assert err.splitlines()[-1].startswith("a2c on reacher-2 [mjx]: 100% 10/10")
+
+
+def test_progress_shows_success_and_return_over_the_whole_chunk():
+  job = train.Job(Config(), ("a2c", "mtac"), ("reacher-2", "reacher-3"), "mjx")
+  task = lambda success, ret: {"success": np.array(success, float), "return": np.array(ret, float)}
+  # [seeds, updates] per task: one success in the chunk's 8 episodes of a2c; the last update's are all 0.
+  chunk = ({"tasks": (task([[1, 0], [0, 0]], [[-10, -20], [-30, -40]]), task([[0, 0], [0, 0]], [[-10] * 2] * 2))},
+           {"tasks": (task([[1, 1], [1, 1]], [[-5] * 2] * 2), task([[1, 1], [1, 1]], [[-5] * 2] * 2))})
+  assert train._postfix(job, chunk) == {"a2c": "0.12/-18", "mtac": "1.00/-5"}
