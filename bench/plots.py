@@ -28,12 +28,16 @@ COLOURS = {"mtac": "tab:red", "a2c": "tab:blue", "distral-1col": "tab:green", "d
 METRICS = (("return", "reward per episode"), ("success", "success rate"))
 
 
-def _band(ax, x, y, label, colour):
+def _band(ax, x, y, label, colour, key):
+  """Seed mean and a normal 95% band; a success rate's band stays within [0, 1]."""
   y = leaderboard.smooth(y)
   mean = y.mean(axis=0)
   half = 1.96 * y.std(axis=0, ddof=1) / np.sqrt(len(y)) if len(y) > 1 else np.zeros_like(mean)
+  lo, hi = mean - half, mean + half
+  if key == "success":
+    lo, hi = np.clip(lo, 0, 1), np.clip(hi, 0, 1)
   ax.plot(x, mean, label=label, color=colour, lw=1.5)
-  ax.fill_between(x, mean - half, mean + half, color=colour, alpha=0.2, lw=0)
+  ax.fill_between(x, lo, hi, color=colour, alpha=0.2, lw=0)
 
 
 def _save(fig, path: Path) -> Path:
@@ -55,7 +59,7 @@ def _success_row(lines, title: str, path: Path) -> Path:
   for r, label, colour in lines:
     for j, task in enumerate(tasks):
       c = r["curves"][task]   # seeds the NaN guard froze are left out, as in the leaderboard
-      _band(axes[0, j], np.asarray(c["episodes"]), leaderboard.seed_curves(r, task, "success"), label, colour)
+      _band(axes[0, j], np.asarray(c["episodes"]), leaderboard.seed_curves(r, task, "success"), label, colour, "success")
       axes[0, j].set_title(task)
       axes[0, j].set_xlabel("episodes")
   axes[0, 0].set_ylabel("success rate")
@@ -93,7 +97,7 @@ def family_curves(runs: list[dict], out: Path) -> list[Path]:
           continue
         c = r["curves"][task]
         for row, (key, _) in enumerate(METRICS):
-          _band(axes[row, j], np.asarray(c["episodes"]), leaderboard.seed_curves(r, task, key), r["algo"], COLOURS.get(r["algo"]))
+          _band(axes[row, j], np.asarray(c["episodes"]), leaderboard.seed_curves(r, task, key), r["algo"], COLOURS.get(r["algo"]), key)
     for j, task in enumerate(tasks):
       axes[0, j].set_title(task)
       for row, (_, label) in enumerate(METRICS):
