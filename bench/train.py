@@ -99,11 +99,11 @@ def train(job: Job, out_dir: Path = results.ROOT / "runs", checkpoint_dir: Path 
 def _progress_bar(job, total: int, initial: int, enabled: bool) -> tqdm:
   """A live bar on a terminal; in a log file (nohup, a cluster job) one plain line per minute at
   most and at the end, instead of a bar redrawn with carriage returns into one endless line."""
-  desc = f"{'+'.join(job.algos)} on {','.join(job.tasks)} [{job.backend}]"
+  common = dict(total=total, initial=initial, unit="upd", disable=not enabled,
+                desc=f"{'+'.join(job.algos)} on {','.join(job.tasks)} [{job.backend}]")
   if sys.stderr.isatty():
-    return tqdm(total=total, initial=initial, unit="upd", disable=not enabled, desc=desc, dynamic_ncols=True)
-  return tqdm(total=total, initial=initial, unit="upd", disable=not enabled, desc=desc, ncols=0,
-              mininterval=60, maxinterval=float("inf"), file=_Lines(sys.stderr))
+    return tqdm(**common, dynamic_ncols=True)
+  return tqdm(**common, ncols=0, mininterval=60, file=_Lines(sys.stderr))
 
 
 class _Lines:
