@@ -153,7 +153,7 @@ def rows_from(runs: list[dict]) -> list[dict]:
   return rows
 
 
-def _ci(x, ci, digits=2):
+def format_ci(x, ci, digits=2):
   return f"{x:.{digits}f} [{ci[0]:.{digits}f}, {ci[1]:.{digits}f}]"
 
 
@@ -171,8 +171,8 @@ def training_tables(rows: list[dict]) -> list[str]:
             "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in fam_rows:
       fmt = lambda e: "-" if e is None else str(e)
-      out.append(f"| {r['task']} | {r['algo']} | {r['backend']} | {_ci(r['success'], r['success_ci'])} | "
-                 f"{r['success_iqm']:.2f} | {_ci(r['return'], r['return_ci'], 1)} | {fmt(r['to50'])} | "
+      out.append(f"| {r['task']} | {r['algo']} | {r['backend']} | {format_ci(r['success'], r['success_ci'])} | "
+                 f"{r['success_iqm']:.2f} | {format_ci(r['return'], r['return_ci'], 1)} | {fmt(r['to50'])} | "
                  f"{fmt(r['to90'])} | {r['auc']:.3f} | {r['seeds']} | {r['episodes']} | {r['per_update']} | {r['nonfinite']} | {r['device']} | {r['versions']} |")
     out.append("")
   return out
@@ -195,7 +195,7 @@ def alpha_tables(rows: list[dict]) -> list[str]:
     out += [f"### {family} on {backend} ({episodes} episodes, {per_update} per update, {-seeds} seeds)", "",
             "| task | " + " | ".join(f"alpha {a:g}" for a in alphas) + " |", "|---|" + "---|" * len(alphas)]
     for task, by_alpha in sorted(by_task.items()):
-      cells = [_ci(by_alpha[a]["success"], by_alpha[a]["success_ci"]) if a in by_alpha else "-" for a in alphas]
+      cells = [format_ci(by_alpha[a]["success"], by_alpha[a]["success_ci"]) if a in by_alpha else "-" for a in alphas]
       out.append(f"| {task} | " + " | ".join(cells) + " |")
     out.append("")
   return out
@@ -219,7 +219,7 @@ def ranking_tables(rows: list[dict]) -> list[str]:
     for backend, by_algo in complete.items():
       ranked = sorted(by_algo.values(), key=lambda r: -r["success"])
       seeds = "/".join(sorted({str(r["seeds"]) for r in ranked}))
-      order = " > ".join(f"{r['algo']} {_ci(r['success'], r['success_ci'])}" for r in ranked)
+      order = " > ".join(f"{r['algo']} {format_ci(r['success'], r['success_ci'])}" for r in ranked)
       table.append(f"| {task} | {episodes} ({per_update}) | {backend} | {seeds} | {order} |")
     verdicts += [f"- {task} ({episodes} episodes, {per_update} per update): {v}"
                  for v in _swaps(complete)]

@@ -44,11 +44,11 @@ def _curve(run, task):
 
 
 def _fmt(row):
-  return f"{row['success']:.2f} [{row['success_ci'][0]:.2f}, {row['success_ci'][1]:.2f}]"
+  return leaderboard.format_ci(row["success"], row["success_ci"])
 
 
 def _fmt_return(row):
-  return f"{row['return']:.1f} [{row['return_ci'][0]:.1f}, {row['return_ci'][1]:.1f}]"
+  return leaderboard.format_ci(row["return"], row["return_ci"], 1)
 
 
 def _verdict(ok):
