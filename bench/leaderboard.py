@@ -26,7 +26,8 @@ BOOTSTRAP = 10000   # resamples; the expanded interval at 5 seeds reads the 0.1%
 
 
 def load_runs(root: Path, left_out: list[str] | None = None) -> list[dict]:
-  """Every run under root/runs, less those whose every seed the NaN guard froze (nothing to rank)
+  """Every run under root/runs, less those whose every seed the NaN guard froze before its first
+  curve point (nothing to score)
   and those of a task revision other than today's (a different task: envs/task.py `revision`).
   Each one left out is said on stderr and, when given, appended to `left_out`, so that one
   diverged or outdated run does not stop the leaderboard."""
@@ -37,9 +38,9 @@ def load_runs(root: Path, left_out: list[str] | None = None) -> list[dict]:
     recorded = run.get("task_revisions", {})   # files from before revisions: revision 1
     now = {t: envs.parse_task(t).revision for t in run["tasks"]}
     stale = [f"{t} revision {recorded.get(t, 1)} (now {r})" for t, r in now.items() if r != recorded.get(t, 1)]
-    why = ("every seed went non-finite (see its 'nonfinite' entries)"
-           if len({f["seed"] for f in run.get("nonfinite", [])}) >= seeds else
-           f"made on {', '.join(stale)}" if stale else None)
+    scoreless = not any(_finite_from_start(run, s) for s in range(seeds))
+    why = ("every seed went non-finite before its first curve point (see its 'nonfinite' entries)"
+           if scoreless else f"made on {', '.join(stale)}" if stale else None)
     if why:
       print(f"left out {p.name}: {why}", file=sys.stderr)
       left_out.append(f"`{p.name}`: {why}")
@@ -180,17 +181,32 @@ def algo_label(run: dict) -> str:
 
 
 def seed_curves(run: dict, task: str, key: str) -> np.ndarray:
-  """[seeds, points] of one curve, without the seeds the NaN guard flagged."""
-  c = run["curves"][task]
-  flagged = {f["seed"] for f in run.get("nonfinite", [])}
-  keep = [s for s in range(len(c[key])) if s not in flagged]
-  if not keep:
-    raise results.ResultsError(f"{run['run_id']}: every seed went non-finite; nothing to rank")
-  return np.asarray([c[key][s] for s in keep], float)
+  """[seeds, points] of one curve. A seed the NaN guard froze (its curve is null from there) keeps
+  the value of its last finite point to the end: its parameters stopped changing there, so it is
+  scored as the policy it froze as, neither dropped (which would flatter an algorithm that breaks
+  the physics) nor credited with values it never reached. A seed frozen before its first point
+  scores 0 success and is left out of the return (it has none); the table counts frozen seeds."""
+  rows = []
+  for seed, curve in enumerate(run["curves"][task][key]):
+    x = np.array([np.nan if v is None else v for v in curve], float)
+    finite = np.flatnonzero(np.isfinite(x))
+    if len(finite) == 0:
+      if key == "success":
+        rows.append(np.zeros_like(x))
+      continue
+    x[finite[-1] + 1:] = x[finite[-1]]
+    rows.append(x)
+  if not rows:
+    raise results.ResultsError(f"{run['run_id']}: every seed of {task} went non-finite at once; nothing to score")
+  return np.asarray(rows)
+
+
+def _finite_from_start(run: dict, seed: int) -> bool:
+  return all(c["return"][seed][0] is not None for c in run["curves"].values())
 
 
 def task_row(run: dict, task: str) -> dict:
-  """One leaderboard row; seeds the NaN guard flagged are left out (and counted)."""
+  """One leaderboard row; seeds the NaN guard froze are scored as they froze (seed_curves) and counted."""
   episodes = np.asarray(run["curves"][task]["episodes"], float)
   success, ret = seed_curves(run, task, "success"), seed_curves(run, task, "return")
   fs, fr = final(success), final(ret)
@@ -198,7 +214,7 @@ def task_row(run: dict, task: str) -> dict:
   return {
       "family": run.get("family") or "mixed", "task": task, "algo": algo_label(run), "backend": run["backend"],
       "alpha": run_alpha(run), "paper": is_paper_algorithm(run), "sweep": is_alpha_variant(run),
-      "seeds": success.shape[0], "episodes": int(episodes[-1]),
+      "seeds": success.shape[0], "episodes": int(episodes[-1]),   # the success columns' seeds
       "success": float(fs.mean()), "success_ci": bootstrap_ci(fs), "success_iqm": iqm(fs),
       "success_seeds": fs,
       # Per seed: mean success over the run (area under the success curve / episodes), how fast it learns.

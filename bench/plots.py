@@ -58,7 +58,7 @@ def _success_row(lines, title: str, path: Path) -> Path:
   fig, axes = plt.subplots(1, len(tasks), figsize=(4.2 * len(tasks), 3.8), squeeze=False)
   for r, label, colour in lines:
     for j, task in enumerate(tasks):
-      c = r["curves"][task]   # seeds the NaN guard froze are left out, as in the leaderboard
+      c = r["curves"][task]   # seeds the NaN guard froze are scored as they froze, as in the leaderboard
       _band(axes[0, j], np.asarray(c["episodes"]), leaderboard.seed_curves(r, task, "success"), label, colour, "success")
       axes[0, j].set_title(task)
       axes[0, j].set_xlabel("episodes")

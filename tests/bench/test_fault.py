@@ -1,5 +1,5 @@
 """A NaN forced into one seed is reported by task, seed and update; the other seeds' results
-stay, and the leaderboard leaves the flagged seed out and says so."""
+stay, and the leaderboard scores the frozen seed as it froze (not dropped) and counts it."""
 
 import json
 
@@ -32,6 +32,20 @@ def test_forced_nan_in_one_seed(tmp_path, monkeypatch, capsys):
   assert all(np.isfinite(v) for s in (0, 2) for v in success[s])  # the others are kept
   assert run["updates"] == 4 and len(success[0]) > 1              # the run trained to its end
   row = leaderboard.task_row(run, "reacher-2")
-  assert row["seeds"] == 2 and row["nonfinite"] == 1
-  # The plots draw it from the kept seeds (the frozen seed's nulls once crashed them).
+  # Frozen at update 1, before its first curve point: it scores 0 success and has no return.
+  assert row["seeds"] == 3 and row["nonfinite"] == 1 and row["success_seeds"][1] == 0
+  assert len(row["return_seeds"]) == 2
+  # The plots draw it too (the frozen seed's nulls once crashed them).
   assert plots.family_curves([run], tmp_path / "plots")
+
+
+def test_a_seed_frozen_midway_keeps_its_last_score():
+  """Dropping a frozen seed would flatter an algorithm that breaks the physics; counting values it
+  never reached would too. It keeps its last finite point's value to the end."""
+  run = {"run_id": "x", "nonfinite": [{"seed": 1, "update": 3, "tasks": ["reacher-2"]}],
+         "curves": {"reacher-2": {"success": [[0.1, 0.5, 0.9], [0.2, None, None]],
+                                  "return": [[-3.0, -2.0, -1.0], [-4.0, None, None]]}}}
+  np.testing.assert_array_equal(leaderboard.seed_curves(run, "reacher-2", "success"),
+                                [[0.1, 0.5, 0.9], [0.2, 0.2, 0.2]])
+  np.testing.assert_array_equal(leaderboard.seed_curves(run, "reacher-2", "return"),
+                                [[-3.0, -2.0, -1.0], [-4.0, -4.0, -4.0]])

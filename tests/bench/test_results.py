@@ -314,12 +314,14 @@ def test_results_files_are_readable_by_everyone(tmp_path):
   assert stat.S_IMODE(path.stat().st_mode) == 0o644
 
 
-def test_a_run_whose_every_seed_diverged_is_left_out_not_fatal(root, capsys):
+def test_a_run_whose_every_seed_diverged_at_once_is_left_out_not_fatal(root, capsys):
   dead = fake_run("distral-1col", seeds=2)
-  dead["nonfinite"] = [{"seed": 0, "update": 3, "tasks": ["reacher-2"]}, {"seed": 1, "update": 5, "tasks": []}]
+  dead["nonfinite"] = [{"seed": 0, "update": 1, "tasks": ["reacher-2"]}, {"seed": 1, "update": 1, "tasks": []}]
+  for c in dead["curves"].values():
+    c["success"] = c["return"] = [[None] * len(c["episodes"])] * 2
   results.write_json(root / "runs" / "dead.json", "run", dead)
   assert main(["leaderboard", "--results", str(root)]) == 0
-  assert "left out dead.json: every seed went non-finite" in capsys.readouterr().err
+  assert "left out dead.json: every seed went non-finite before its first curve point" in capsys.readouterr().err
   assert "distral-1col" not in (root / "LEADERBOARD.md").read_text().split("## Reduced runs")[0]
 
 
