@@ -4,10 +4,12 @@
     state = trainer.init(jax.random.key(0))      # one TrainState per seed, stacked on axis 0
     state, logs = trainer.run_chunk(state)       # config.chunk updates of every seed, one jit
 
-Several algorithms can share a program: they keep separate parameters and optimiser states
-and separate env randomness, but their episodes are stepped as one batch, so the physics of a
-task is compiled once for all of them (compiling MJX dominates a short run on a CPU) and the
-batch on a GPU is larger. One Adam over disjoint parameters is exactly one Adam per algorithm.
+Several algorithms can share a program: they keep separate parameters and optimiser states,
+but their episodes are stepped as one batch, so the physics of a task is compiled once for all
+of them (compiling MJX dominates a short run on a CPU) and the batch on a GPU is larger. One Adam
+over disjoint parameters is exactly one Adam per algorithm. Every algorithm draws the same random
+numbers (initialisation key, episode resets, action noise): a seed gives an algorithm the same run
+whichever algorithms train beside it, and algorithms compared at one seed meet the same goals.
 
 Each update, every task plays `num_envs` whole episodes from reset per algorithm and seed
 (`num_envs = 1` is the paper's Algorithm 1), then every network takes one Adam step on its
@@ -69,8 +71,8 @@ class Trainer:
   def init(self, key: jax.Array) -> TrainState:
     """Independent seeds from one key: one TrainState per seed, stacked on axis 0."""
     def one(k):
-      k_run, *k_algos = jax.random.split(k, len(self.algos) + 1)
-      params = tuple(a.init(ka) for a, ka in zip(self.algos, k_algos))
+      k_run, k_params = jax.random.split(k)
+      params = tuple(a.init(k_params) for a in self.algos)
       zeros = jnp.zeros(len(self.algos), jnp.int32)
       opt_state = tuple(self.optimizer.init(p) for p in params)
       return TrainState(params, opt_state, k_run, jnp.zeros((), jnp.int32), zeros)
@@ -84,12 +86,12 @@ class Trainer:
     """num_envs episodes of task i for every algorithm, stepped as one batch of A * E worlds."""
     env, A, E = self.envs[i], len(self.algos), self.config.num_envs
     k_reset, k_act = jax.random.split(key)
-    state = jax.vmap(env.reset)(jax.random.split(k_reset, A * E))
+    # The same E resets and the same action noise for every algorithm (see the module docstring).
+    state = jax.vmap(env.reset)(jnp.tile(jax.random.split(k_reset, E), A))
 
     def act(k, obs):  # obs [A*E, o] -> actions [A*E, a], each algorithm on its own slice
       obs = obs.reshape(A, E, -1)
-      keys = jax.random.split(k, A)
-      return jnp.concatenate([nets.sample(keys[a], *algo.policy(params[a], i, obs[a]))
+      return jnp.concatenate([nets.sample(k, *algo.policy(params[a], i, obs[a]))
                               for a, algo in enumerate(self.algos)])
 
     def step(carry, k):

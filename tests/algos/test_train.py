@@ -55,3 +55,17 @@ def test_a_nan_in_one_seed_is_flagged_and_spares_the_others(trainer):
   assert np.asarray(logs[0]["tasks"][0]["nonfinite"])[1, 0] > 0
   assert np.isfinite(np.asarray(logs[0]["loss"])[0]).all()
   assert np.all(np.isfinite(np.asarray(jax.tree.leaves(state.params)[0])[0]))
+
+
+def test_an_algorithm_runs_the_same_whichever_algorithms_train_beside_it():
+  """All algorithms of a program draw the same random numbers, so a seed's A2C run does not
+  depend on whether Distral (or nothing) trains with it."""
+  cfg = Config(seeds=2, episodes=4 * 3, num_envs=4, chunk=3, learning_rate=1e-2)
+  alone = Trainer(cfg, ("a2c",), ("reacher-2",), backend="mjx")
+  beside = Trainer(cfg, ("distral-1col", "a2c"), ("reacher-2",), backend="mjx")
+  a, logs_a = alone.run_chunk(alone.init(jax.random.key(3)))
+  b, logs_b = beside.run_chunk(beside.init(jax.random.key(3)))
+  np.testing.assert_allclose(np.asarray(logs_a[0]["tasks"][0]["return"]),
+                             np.asarray(logs_b[1]["tasks"][0]["return"]), rtol=1e-5)
+  for x, y in zip(jax.tree.leaves(a.params[0]), jax.tree.leaves(b.params[1])):
+    np.testing.assert_allclose(np.asarray(x), np.asarray(y), rtol=1e-4, atol=1e-6)
