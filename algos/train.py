@@ -52,11 +52,17 @@ class Trainer:
   # Seeds are split over this many local devices (a Mesh axis "seeds", shard_map): each device
   # runs the same program on its share of the seeds, so the curves do not depend on it.
   devices: int = 1
+  # Step the tasks of one episode length in one scan (see _rollouts); None: on a GPU only. The
+  # results are the same bits either way; on 2 CPU cores separate scans ran 1.25x faster (MT-AC
+  # etc. on Reacher, 5 seeds, interleaved in one process).
+  fuse_tasks: bool | None = None
 
   def __post_init__(self):
     if not self.algo_names or not self.task_names:
       raise ValueError("a trainer needs at least one algorithm and one task")
     set_ = lambda k, v: object.__setattr__(self, k, v)
+    if self.fuse_tasks is None:
+      set_("fuse_tasks", jax.default_backend() == "gpu")
     set_("envs", tuple(envs.make(t, backend=self.backend) for t in self.task_names))
     specs = [e.task for e in self.envs]
     set_("algos", tuple(algos.make(a, self.config, specs) for a in self.algo_names))
@@ -82,33 +88,58 @@ class Trainer:
     return state
 
   # --- one update --------------------------------------------------------------------------------
-  def _episodes(self, params, i: int, key) -> tuple[tuple[Batch, ...], tuple[dict, ...]]:
-    """num_envs episodes of task i for every algorithm, stepped as one batch of A * E worlds."""
+  def _rollouts(self, params, task_keys) -> list[tuple[tuple[Batch, ...], tuple[dict, ...]]]:
+    """Per task, num_envs episodes for every algorithm: (batches, logs), one of each per algorithm.
+
+    With `fuse_tasks`, tasks of one episode length (a family's) share one `lax.scan` whose every
+    step steps all of them: on a GPU an update's time goes with the number of sequential steps
+    (kernel launches and loop latency) more than with the worlds a step holds. Either way each
+    task draws the same keys, so the results are the same."""
+    out = [None] * len(self.envs)
+    groups = {}
+    for i, env in enumerate(self.envs):
+      groups.setdefault(env.task.episode_length if self.fuse_tasks else i, []).append(i)
+    for tasks in groups.values():
+      length = self.envs[tasks[0]].task.episode_length
+      k_reset, k_act = zip(*(jax.random.split(task_keys[i]) for i in tasks))
+      start = tuple((self._reset(i, k), jnp.ones(len(self.algos) * self.config.num_envs))
+                    for i, k in zip(tasks, k_reset))
+
+      def step(carry, keys, tasks=tasks):
+        stepped = [self._step(params, i, c, keys[j]) for j, (i, c) in enumerate(zip(tasks, carry))]
+        return tuple(c for c, _ in stepped), tuple(o for _, o in stepped)
+
+      keys = jnp.stack([jax.random.split(k, length) for k in k_act], axis=1)   # [steps, tasks]
+      last, traj = jax.lax.scan(step, start, keys)
+      for j, i in enumerate(tasks):
+        out[i] = self._batches(traj[j], last[j][0].obs)
+    return out
+
+  def _reset(self, i: int, key):
+    """A * E worlds of task i: the same E resets for every algorithm (see the module docstring)."""
+    E = self.config.num_envs
+    return jax.vmap(self.envs[i].reset)(jnp.tile(jax.random.split(key, E), len(self.algos)))
+
+  def _step(self, params, i: int, carry, key):
+    """One step of task i's A * E worlds, each algorithm acting on its own slice (the same noise)."""
     env, A, E = self.envs[i], len(self.algos), self.config.num_envs
-    k_reset, k_act = jax.random.split(key)
-    # The same E resets and the same action noise for every algorithm (see the module docstring).
-    state = jax.vmap(env.reset)(jnp.tile(jax.random.split(k_reset, E), A))
-
-    def act(k, obs):  # obs [A*E, o] -> actions [A*E, a], each algorithm on its own slice
-      obs = obs.reshape(A, E, -1)
-      return jnp.concatenate([nets.sample(k, *algo.policy(params[a], i, obs[a]))
+    state, alive = carry
+    obs = state.obs.reshape(A, E, -1)
+    action = jnp.concatenate([nets.sample(key, *algo.policy(params[a], i, obs[a]))
                               for a, algo in enumerate(self.algos)])
+    nxt = jax.vmap(env.step)(state, action)
+    # Non-finite physics, or a non-finite action (MuJoCo C would quietly reset on it).
+    nonfinite = jnp.maximum(nxt.metrics["nonfinite"], (~jnp.isfinite(action).all(-1)).astype(jnp.float32))
+    out = (state.obs, action, nxt.reward, nxt.done * (1 - nxt.info["truncation"]), alive,
+           nxt.metrics["success"], nonfinite)
+    return (nxt, alive * (1 - nxt.done)), out
 
-    def step(carry, k):
-      state, alive = carry
-      action = act(k, state.obs)
-      nxt = jax.vmap(env.step)(state, action)
-      # Non-finite physics, or a non-finite action (MuJoCo C would quietly reset on it).
-      nonfinite = jnp.maximum(nxt.metrics["nonfinite"], (~jnp.isfinite(action).all(-1)).astype(jnp.float32))
-      out = (state.obs, action, nxt.reward, nxt.done * (1 - nxt.info["truncation"]), alive,
-             nxt.metrics["success"], nonfinite)
-      return (nxt, alive * (1 - nxt.done)), out
-
-    (last, _), traj = jax.lax.scan(step, (state, jnp.ones(A * E)),
-                                   jax.random.split(k_act, env.task.episode_length))
+  def _batches(self, traj, last_obs) -> tuple[tuple[Batch, ...], tuple[dict, ...]]:
+    """A task's trajectory [steps, A * E, ...] as one Batch and one log per algorithm."""
+    A, E = len(self.algos), self.config.num_envs
     obs, actions, rewards, terminated, valid, success, nonfinite = (
         x.reshape(x.shape[0], A, E, *x.shape[2:]) for x in traj)
-    last_obs = last.obs.reshape(A, E, -1)
+    last_obs = last_obs.reshape(A, E, -1)
     batches, logs = [], []
     # The physics keeps stepping after an episode ends (masked out by `valid`); should it go
     # non-finite there, those values must not reach the networks or the logs. A non-finite value
@@ -129,7 +160,7 @@ class Trainer:
   def _update(self, state: TrainState, _):
     key, *task_keys = jax.random.split(state.key, len(self.envs) + 1)
     # per_task[i] = (batches per algorithm, logs per algorithm)
-    per_task = [self._episodes(state.params, i, k) for i, k in enumerate(task_keys)]
+    per_task = self._rollouts(state.params, task_keys)
 
     def total_loss(params):
       losses = tuple(algo.loss(params[a], tuple(b[a] for b, _ in per_task))

@@ -426,12 +426,14 @@ def speed_tables(docs: list[dict]) -> list[str]:
     out.append("")
   if train:
     out += ["### Training throughput", "",
-            "Env steps/s of whole updates (rollout, losses, Adam), counting every simulated world-step.", "",
-            "| device | backend | family | algorithm(s) in one program | episodes per update | seeds | env steps/s | s per update | valid |",
-            "|---|---|---|---|---|---|---|---|---|"]
+            "Env steps/s of whole updates (rollout, losses, Adam), counting every simulated world-step. "
+            "Tasks fused: the family's tasks stepped in one scan (algos/train.py `fuse_tasks`).", "",
+            "| device | backend | family | algorithm(s) in one program | episodes per update | seeds | tasks fused | env steps/s | s per update | valid |",
+            "|---|---|---|---|---|---|---|---|---|---|"]
     for d, r in sorted(train, key=lambda x: (x[0]["device"], x[1]["backend"], x[1]["family"], x[1]["algo"],
-                                             x[1]["num_envs"], x[1].get("seeds", 1))):
+                                             x[1]["num_envs"], x[1].get("seeds", 1), x[1].get("fuse_tasks", False))):
       out.append(f"| {d['device']} | {r['backend']} | {r['family']} | {r['algo']} | {r['num_envs']} | {r.get('seeds', 1)} | "
+                 f"{'yes' if r.get('fuse_tasks') else 'no'} | "
                  f"{r['simulated_env_steps_per_s']:.3g} | {r.get('seconds_per_update', float('nan')):.3g} | "
                  f"{'yes' if r['valid'] else 'NO'} |")
     out.append("")

@@ -69,3 +69,17 @@ def test_an_algorithm_runs_the_same_whichever_algorithms_train_beside_it():
                              np.asarray(logs_b[1]["tasks"][0]["return"]), rtol=1e-5)
   for x, y in zip(jax.tree.leaves(a.params[0]), jax.tree.leaves(b.params[1])):
     np.testing.assert_allclose(np.asarray(x), np.asarray(y), rtol=1e-4, atol=1e-6)
+
+
+def test_tasks_stepped_in_one_scan_give_the_same_bits():
+  """fuse_tasks only changes the schedule (one scan per episode length instead of one per task):
+  the keys, hence the runs, are the same. Tasks of two lengths exercise the grouping."""
+  cfg = Config(seeds=1, episodes=2 * 2, num_envs=2, chunk=2)
+  tasks = ("reacher-2", "insert-2", "reacher-3")
+  out = []
+  for fuse in (False, True):
+    trainer = Trainer(cfg, ("a2c",), tasks, backend="mujoco", fuse_tasks=fuse)
+    out.append(trainer.run_chunk(trainer.init(jax.random.key(5))))
+  (a, logs_a), (b, logs_b) = out
+  for x, y in zip(jax.tree.leaves((a.params, logs_a)), jax.tree.leaves((b.params, logs_b))):
+    np.testing.assert_array_equal(np.asarray(x), np.asarray(y))

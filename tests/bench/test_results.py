@@ -377,10 +377,13 @@ def test_training_speed_of_algorithms_trained_together_at_several_seeds(tmp_path
   """`bench speed --train --together --seeds 2`: one program of both algorithms, as the study runs
   them; its env steps count every algorithm and seed."""
   assert main(["speed", "--train", "--backend", "mujoco", "--families", "reacher", "--batch", "1",
-               "--updates", "1", "--algo", "a2c,mtac", "--seeds", "2", "--together", "--out", str(tmp_path / "speed")]) == 0
+               "--updates", "1", "--algo", "a2c,mtac", "--seeds", "2", "--together", "--fuse-tasks", "off,on",
+               "--out", str(tmp_path / "speed")]) == 0
   [path] = tmp_path.glob("speed/*/train_mujoco.json")
-  [row] = results.load_json(path, "speed")["rows"]
-  assert (row["algo"], row["seeds"], row["valid"]) == ("a2c+mtac", 2, True)
+  rows = results.load_json(path, "speed")["rows"]
+  assert [(r["algo"], r["seeds"], r["fuse_tasks"], r["valid"]) for r in rows] == [
+      ("a2c+mtac", 2, False, True), ("a2c+mtac", 2, True, True)]
   # 2 algorithms x 2 seeds x (3 tasks x 100 steps) per update: in-episode steps are at most that.
-  assert 0 < row["in_episode_env_steps_per_s"] <= row["simulated_env_steps_per_s"] * (1 + 1e-9)
-  assert "| reacher | a2c+mtac | 1 | 2 |" in "\n".join(leaderboard.speed_tables(leaderboard.load_speed(tmp_path)))
+  assert all(0 < r["in_episode_env_steps_per_s"] <= r["simulated_env_steps_per_s"] * (1 + 1e-9) for r in rows)
+  table = "\n".join(leaderboard.speed_tables(leaderboard.load_speed(tmp_path)))
+  assert "| reacher | a2c+mtac | 1 | 2 | no |" in table and "| reacher | a2c+mtac | 1 | 2 | yes |" in table
