@@ -52,17 +52,16 @@ class Trainer:
   # Seeds are split over this many local devices (a Mesh axis "seeds", shard_map): each device
   # runs the same program on its share of the seeds, so the curves do not depend on it.
   devices: int = 1
-  # Step the tasks of one episode length in one scan (see _rollouts); None: on a GPU only. The
-  # results are the same bits either way; on 2 CPU cores separate scans ran 1.25x faster (MT-AC
-  # etc. on Reacher, 5 seeds, interleaved in one process).
-  fuse_tasks: bool | None = None
+  # Step the tasks of one episode length in one scan (see _rollouts). The results are the same
+  # bits either way; on 2 CPU cores separate scans ran 1.25x faster (the four algorithms on
+  # Reacher, 5 seeds, interleaved in one process); on a GPU it is still to be measured
+  # (`bench speed --train --fuse-tasks off,on`).
+  fuse_tasks: bool = False
 
   def __post_init__(self):
     if not self.algo_names or not self.task_names:
       raise ValueError("a trainer needs at least one algorithm and one task")
     set_ = lambda k, v: object.__setattr__(self, k, v)
-    if self.fuse_tasks is None:
-      set_("fuse_tasks", jax.default_backend() == "gpu")
     set_("envs", tuple(envs.make(t, backend=self.backend) for t in self.task_names))
     specs = [e.task for e in self.envs]
     set_("algos", tuple(algos.make(a, self.config, specs) for a in self.algo_names))

@@ -130,10 +130,10 @@ def measure_rollout(task: str, batch: int, steps: int) -> dict:
 
 
 def measure_training(family: str, backend: str, num_envs: int, updates: int, algo_names,
-                     seeds: int = 1, together: bool = False, fuse_tasks: bool | None = None) -> list[dict]:
+                     seeds: int = 1, together: bool = False, fuse_tasks: bool = False) -> list[dict]:
   """Whole training updates (rollout, losses, Adam) per algorithm, or of the listed algorithms as
   one program (`together`, as `bench train --algo a,b` and the study run them), at `seeds` seeds;
-  `fuse_tasks` as algos.train.Trainer's (None: the trainer's default for this device)."""
+  `fuse_tasks` as algos.train.Trainer's."""
   from algos.train import Trainer
   tasks = envs.family_tasks(family)
   rows = []
@@ -180,9 +180,9 @@ def add_parser(sub):
   p.add_argument("--seeds", type=positive_int, default=1, help="with --train: seeds per program (vmapped)")
   p.add_argument("--together", action="store_true",
                  help="with --train: the listed algorithms as one program, as the study trains them")
-  p.add_argument("--fuse-tasks", default="auto",
-                 help="with --train: comma list of auto, on, off: a family's tasks stepped in one scan "
-                      "or one after another (algos/train.py Trainer.fuse_tasks; auto: on on a GPU)")
+  p.add_argument("--fuse-tasks", default="off",
+                 help="with --train: comma list of off, on: a family's tasks stepped one after another "
+                      "or in one scan (algos/train.py Trainer.fuse_tasks)")
   p.add_argument("--out", default=str(results.ROOT / "speed"))
   p.add_argument("--resume", action="store_true",
                  help="skip the points the backend's file already holds from this device and these versions")
@@ -241,7 +241,7 @@ def main(args: argparse.Namespace) -> None:
 _POINT = {"physics": lambda r: (envs.TASKS.index(r["task"]), r["batch"]),
           "train": lambda r: (tuple(envs.FAMILIES).index(r["family"]), r["algo"], r["num_envs"], r.get("seeds", 1),
                               r.get("fuse_tasks", False))}
-FUSE = {"auto": None, "on": True, "off": False}
+FUSE = {"off": False, "on": True}
 
 
 def write_merged(path: Path, rows: list[dict], complete: bool, mode: str = "physics") -> Path:
