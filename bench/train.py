@@ -46,7 +46,8 @@ class Job:
   @property
   def run_id(self) -> str:
     """Stable for the same job: family-or-tasks, backend, size and a hash of the config, of
-    the algorithms trained together (they share the seeds' keys, so they are one experiment) and
+    the algorithms trained together (one program, one checkpoint; before 6ec71e4 their keys also
+    depended on it, and the ids of those runs stay as they were) and
     of the tasks' revisions above 1 (so that a run of a revised task neither resumes nor counts as
     finished from one of the old task; runs of revision-1 tasks keep their ids)."""
     families = {t.rsplit("-", 1)[0] for t in self.tasks}
