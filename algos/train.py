@@ -101,8 +101,7 @@ class Trainer:
     for tasks in groups.values():
       length = self.envs[tasks[0]].task.episode_length
       k_reset, k_act = zip(*(jax.random.split(task_keys[i]) for i in tasks))
-      start = tuple((self._reset(i, k), jnp.ones(len(self.algos) * self.config.num_envs))
-                    for i, k in zip(tasks, k_reset))
+      start = tuple(self._reset(i, k) for i, k in zip(tasks, k_reset))
 
       def step(carry, keys, tasks=tasks):
         stepped = [self._step(params, i, c, keys[j]) for j, (i, c) in enumerate(zip(tasks, carry))]
@@ -115,9 +114,10 @@ class Trainer:
     return out
 
   def _reset(self, i: int, key):
-    """A * E worlds of task i: the same E resets for every algorithm (see the module docstring)."""
-    E = self.config.num_envs
-    return jax.vmap(self.envs[i].reset)(jnp.tile(jax.random.split(key, E), len(self.algos)))
+    """The step carry (state, alive) of task i's A * E fresh worlds: the same E resets for every
+    algorithm (see the module docstring)."""
+    A, E = len(self.algos), self.config.num_envs
+    return jax.vmap(self.envs[i].reset)(jnp.tile(jax.random.split(key, E), A)), jnp.ones(A * E)
 
   def _step(self, params, i: int, carry, key):
     """One step of task i's A * E worlds, each algorithm acting on its own slice (the same noise)."""

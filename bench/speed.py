@@ -201,13 +201,13 @@ def main(args: argparse.Namespace) -> None:
   out = Path(args.out) / results.card_slug()
   if args.train:
     fuse_choices = parse_list(args.fuse_tasks, tuple(FUSE), "--fuse-tasks choice")
+    algo_names = parse_list(args.algo, tuple(algos.ALGOS), "algorithm")
     for backend in backends:
       rows = []
       for family in parse_list(args.families, tuple(envs.FAMILIES), "family"):
         for b in batches:
           for fuse in fuse_choices:
-            rows += measure_training(family, backend, b, args.updates, parse_list(args.algo, tuple(algos.ALGOS), "algorithm"),
-                                     args.seeds, args.together, FUSE[fuse])
+            rows += measure_training(family, backend, b, args.updates, algo_names, args.seeds, args.together, FUSE[fuse])
           path = write_merged(out / f"train_{backend}.json", rows, complete=False, mode="train")
       print(f"wrote {write_merged(path, rows, complete=True, mode='train')}")
     return
