@@ -3,14 +3,16 @@
 Each algorithm is one file that registers itself (algos/a2c.py, mtac.py, distral.py).
 
 A name may carry overrides of the config fields the algorithm reads itself (its class's
-`settings`), "mtac@alpha=0.25" (several: "mtac@alpha=0.25@n_step=5"), so that variants such as an
-alpha sweep train side by side in one program; fields the trainer reads for every algorithm
+`settings()`: common ones such as n_step, and those of its own Config such as MT-AC's alpha),
+"mtac@alpha=0.25" (several: "mtac@alpha=0.25@n_step=5"), so that variants such as an alpha
+sweep train side by side in one program; fields the trainer reads for every algorithm
 (episodes, seeds, the learning rate, ...) cannot be overridden per algorithm, and a field the
 algorithm does not read ("a2c@alpha=0") is refused.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import json
 
 from algos.base import ALGOS, Algorithm, Batch
@@ -30,9 +32,9 @@ def parse_variant(spec: str) -> tuple[str, dict]:
   overrides = {}
   for pair in pairs:
     key, eq, value = pair.partition("=")
-    if key not in ALGOS[name].settings or not eq:
+    if key not in ALGOS[name].settings() or not eq:
       raise ValueError(f"{spec!r}: per-algorithm overrides are <field>=<number> with field one of "
-                       f"{name}'s settings {', '.join(ALGOS[name].settings)}; got {pair!r}")
+                       f"{name}'s settings {', '.join(ALGOS[name].settings())}; got {pair!r}")
     try:
       overrides[key] = json.loads(value)
     except json.JSONDecodeError:
@@ -40,10 +42,16 @@ def parse_variant(spec: str) -> tuple[str, dict]:
   return name, overrides
 
 
-def variant_config(spec: str, config: Config) -> Config:
-  """The config of one algorithm (variant): `config` with the spec's overrides, validated."""
-  _, overrides = parse_variant(spec)
-  return Config.from_dict({**config.to_dict(), **overrides}) if overrides else config
+def variant_config(spec: str, config: Config | dict) -> Config:
+  """The config of one algorithm (variant), of its class's Config: the fields it has of `config`
+  (the job's common Config or any subclass, or a run's recorded config dict, which before the
+  per-algorithm configs held every algorithm's hyperparameters), then the spec's overrides,
+  validated."""
+  name, overrides = parse_variant(spec)
+  cls = ALGOS[name].Config
+  values = config.to_dict() if isinstance(config, Config) else config
+  fields = {f.name for f in dataclasses.fields(cls)}
+  return cls.from_dict({**{k: v for k, v in values.items() if k in fields}, **overrides})
 
 
 def slug(spec: str) -> str:
@@ -51,7 +59,7 @@ def slug(spec: str) -> str:
   return spec.replace("@", "-").replace("=", "")
 
 
-def make(spec: str, config: Config, tasks) -> Algorithm:
+def make(spec: str, config: Config | dict, tasks) -> Algorithm:
   name, _ = parse_variant(spec)
   return ALGOS[name](variant_config(spec, config), tuple(tasks))
 

@@ -1,8 +1,9 @@
 """What an algorithm is, and the per-task actor-critic pieces they all share.
 
 An algorithm is one file that defines an `Algorithm` subclass and registers it with
-`@register("name")`. It owns its parameters (a pytree), the policy each task acts with, and
-its loss; the trainer (algos/train.py) owns rollouts, the optimiser, seeds and logging.
+`@register("name")`. It owns its parameters (a pytree), the policy each task acts with, its
+loss and any hyperparameters of its own (a subclass of Config, named as its `Config`); the
+trainer (algos/train.py) owns rollouts, the optimiser, seeds and logging.
 """
 
 from __future__ import annotations
@@ -14,8 +15,8 @@ import flax.struct
 import jax
 import jax.numpy as jnp
 
+from algos import config as config_lib
 from algos import core, nets
-from algos.config import Config
 from envs import layout
 from envs.plugins import registrar
 from envs.task import TaskSpec
@@ -36,13 +37,23 @@ class Batch:
 
 @dataclasses.dataclass(frozen=True)
 class Algorithm:
-  config: Config
+  config: config_lib.Config   # of the class's Config (below)
   tasks: tuple[TaskSpec, ...]
   name = ""
-  # The Config fields this algorithm reads itself: what "name@field=value" may override, and what
-  # the leaderboard compares to decide whether a run is the paper's algorithm (with the trainer's
-  # learning_rate and the networks' hidden sizes). A subclass adds its own.
-  settings: ClassVar[tuple[str, ...]] = ("n_step", "gamma", "init_log_std", "entropy_coef")
+  # The algorithm's config class: Config, or a subclass defined in the algorithm's file that adds
+  # its own hyperparameters (MTAC.Config adds alpha). `self.config` is one of these.
+  Config: ClassVar[type[config_lib.Config]] = config_lib.Config
+  # The fields of the common Config that an algorithm reads itself (the trainer reads the rest:
+  # episodes, seeds, the learning rate, ...).
+  common_settings: ClassVar[tuple[str, ...]] = ("n_step", "gamma", "init_log_std", "entropy_coef")
+
+  @classmethod
+  def settings(cls) -> tuple[str, ...]:
+    """The config fields this algorithm reads itself: what "name@field=value" may override, and
+    what the leaderboard compares (with the learning rate and the networks' hidden sizes) to
+    decide whether a run is the paper's algorithm. The common ones, then its Config's own."""
+    common = {f.name for f in dataclasses.fields(config_lib.Config)}
+    return cls.common_settings + tuple(f.name for f in dataclasses.fields(cls.Config) if f.name not in common)
 
   # --- what an algorithm defines ---------------------------------------------------------------
   def init(self, key: jax.Array) -> Any:

@@ -1,4 +1,9 @@
-"""The training config: one frozen dataclass, static under jit, written whole into results."""
+"""The training config: a frozen dataclass, static under jit, written whole into results.
+
+`Config` holds what every algorithm and the trainer read. An algorithm with hyperparameters of its
+own subclasses it in its own file and names the subclass as its `Config` (MT-AC's alpha in
+algos/mtac.py, Distral's c_KL and c_Ent in algos/distral.py), so a new algorithm is one file.
+"""
 
 from __future__ import annotations
 
@@ -22,14 +27,6 @@ class Config:
   gamma: float = 0.99
   init_log_std: float = -0.5      # initial policy std exp(-0.5) = 0.61 on controls in [-1, 1]
   entropy_coef: float = 0.0       # A2C's entropy bonus; the paper states none
-  # MT-AC: Eq. 9's transfer weight (the paper: 0.5 in every experiment).
-  alpha: float = 0.5
-  # Distral's regularisers (Teh et al. 2017, Eq. 1: c_KL * KL(pi_i || pi_0) - c_Ent * H(pi_i)).
-  # Neither paper gives values for these tasks; these keep both terms near 1% of the per-step
-  # reward (|r| ~ 0.3) at the start of training. alpha_d = c_KL / (c_KL + c_Ent), beta = 1 /
-  # (c_KL + c_Ent) as in Teh et al.
-  kl_coef: float = 0.01
-  ent_coef: float = 0.001
   # Updates per compiled chunk: logs and checkpoints come to the host once per chunk.
   chunk: int = 50
 
@@ -37,8 +34,6 @@ class Config:
     for name in ("episodes", "num_envs", "seeds", "n_step", "chunk"):
       if getattr(self, name) <= 0:
         raise ValueError(f"{name} must be positive, got {getattr(self, name)}")
-    if not 0.0 <= self.alpha <= 1.0:
-      raise ValueError(f"alpha must be in [0, 1], got {self.alpha}")
     if not 0.0 < self.gamma <= 1.0:
       raise ValueError(f"gamma must be in (0, 1], got {self.gamma}")
 
@@ -50,7 +45,7 @@ class Config:
     return dataclasses.asdict(self)
 
   @classmethod
-  def from_dict(cls, values: dict) -> "Config":
+  def from_dict(cls, values: dict):
     """Build from a JSON-style dict, rejecting unknown keys and wrong types by name."""
     fields = {f.name: f for f in dataclasses.fields(cls)}
     hints = typing.get_type_hints(cls)

@@ -20,12 +20,15 @@ form for Gaussians, which has less variance than the sampled log pi_0).
 
 from __future__ import annotations
 
+import dataclasses
+
 import jax
 import jax.numpy as jnp
 import numpy as np
 
 from algos import core, nets
 from algos.base import Algorithm, register
+from algos.config import Config
 from envs import layout
 
 
@@ -37,9 +40,24 @@ def compose(mean0, log_std0, mean_i, log_std_i, a: float, b: float):
   return mean, -0.5 * jnp.log(precision)
 
 
+@dataclasses.dataclass(frozen=True)
+class DistralConfig(Config):
+  # Teh et al. 2017, Eq. 1: c_KL * KL(pi_i || pi_0) - c_Ent * H(pi_i). Neither paper gives values
+  # for these tasks; these keep both terms near 1% of the per-step reward (|r| ~ 0.3) at the start
+  # of training. alpha_d = c_KL / (c_KL + c_Ent), beta = 1 / (c_KL + c_Ent) as in Teh et al.
+  kl_coef: float = 0.01
+  ent_coef: float = 0.001
+
+  def __post_init__(self):
+    super().__post_init__()
+    if self.kl_coef < 0 or self.ent_coef < 0:
+      raise ValueError(f"Distral needs kl_coef >= 0 and ent_coef >= 0; got kl_coef={self.kl_coef}, "
+                       f"ent_coef={self.ent_coef}")
+
+
 class Distral(Algorithm):
+  Config = DistralConfig
   two_column = False
-  settings = Algorithm.settings + ("kl_coef", "ent_coef")
 
   @property
   def alpha_beta(self):
@@ -51,10 +69,9 @@ class Distral(Algorithm):
     obs_size, act_size = self.shared_layout()
     distilled = self.distilled_net(act_size).init(k0, jnp.zeros(obs_size))
     c = self.config
-    if c.kl_coef < 0 or c.ent_coef < 0 or (self.two_column and c.ent_coef == 0):
-      raise ValueError(f"{self.name} needs kl_coef >= 0 and ent_coef >= 0, and distral-2col ent_coef > 0 "
-                       f"(it divides by 1 - a = c_Ent / (c_KL + c_Ent)); got kl_coef={c.kl_coef}, "
-                       f"ent_coef={c.ent_coef}")
+    if self.two_column and c.ent_coef == 0:
+      raise ValueError(f"{self.name} needs ent_coef > 0 (it divides by 1 - a = c_Ent / (c_KL + c_Ent)); "
+                       f"got kl_coef={c.kl_coef}, ent_coef={c.ent_coef}")
     # 2col: a/s^2 + b/(s^2 e^(2 offset)) = 1/s^2 at the start: the composed std is init_log_std's.
     a, b = self.alpha_beta
     offset = 0.5 * float(np.log(b / (1.0 - a))) if self.two_column else 0.0

@@ -8,18 +8,32 @@ unused).
 
 from __future__ import annotations
 
+import dataclasses
+
 import jax
 import jax.numpy as jnp
 
 from algos import core
 from algos.a2c import A2C
 from algos.base import register
+from algos.config import Config
+
+
+@dataclasses.dataclass(frozen=True)
+class MTACConfig(Config):
+  # Eq. 9's transfer weight (the paper: 0.5 in every experiment).
+  alpha: float = 0.5
+
+  def __post_init__(self):
+    super().__post_init__()
+    if not 0.0 <= self.alpha <= 1.0:
+      raise ValueError(f"alpha must be in [0, 1], got {self.alpha}")
 
 
 @register("mtac")
 class MTAC(A2C):
   """A2C's agents (and policy) plus the shared critic."""
-  settings = A2C.settings + ("alpha",)
+  Config = MTACConfig
 
   def init(self, key):
     k_tasks, k_shared = jax.random.split(key)

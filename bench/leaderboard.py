@@ -140,11 +140,12 @@ def run_alpha(run: dict) -> float:
 
 
 def hyperparameters_off_default(run: dict) -> dict:
-  """The run's algorithm settings that differ from linkarm's defaults (algos.Config), e.g.
-  {"alpha": 0.25} for a run of the alpha sweep, {"n_step": 5} for `mtac@n_step=5`."""
-  default = algos.Config().to_dict()
-  cls = algos.ALGOS.get(run["algo"])   # the fields it reads; another algorithm's setting is no variant
-  read = cls.settings + ("learning_rate", "hidden") if cls else tuple(k for k in default if k not in PROTOCOL_FIELDS)
+  """The run's algorithm settings that differ from linkarm's defaults (its algorithm's Config), e.g.
+  {"alpha": 0.25} for a run of the alpha sweep, {"n_step": 5} for `mtac@n_step=5`. Only the fields
+  the algorithm reads count (runs before the per-algorithm configs recorded every algorithm's)."""
+  cls = algos.ALGOS.get(run["algo"])
+  default = (cls.Config if cls else algos.Config)().to_dict()
+  read = cls.settings() + ("learning_rate", "hidden") if cls else tuple(k for k in default if k not in PROTOCOL_FIELDS)
   norm = lambda v: tuple(v) if isinstance(v, (list, tuple)) else v
   return {k: v for k, v in sorted(run["config"].items())
           if k in read and k in default and norm(v) != norm(default[k])}

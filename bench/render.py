@@ -37,8 +37,10 @@ def policy_from_run(run_path: Path, task: str):
   params_path = run_path.with_suffix(".params.npz")
   if not params_path.exists():
     raise UsageError(f"{params_path} is missing: re-run the training to save its parameters")
-  config = algos.Config.from_dict({k: (tuple(v) if isinstance(v, list) else v) for k, v in run["config"].items()})
-  algo = algos.make(run["algo"], config, [envs.parse_task(t) for t in run["tasks"]])
+  try:   # the recorded config: the variant's own values are in it
+    algo = algos.make(run["algo"], run["config"], [envs.parse_task(t) for t in run["tasks"]])
+  except ValueError as e:
+    raise UsageError(f"{run_path}: {e}") from None
   params = checkpoint.load_tree(params_path, algo.init(jax.random.key(0)))
   i = run["tasks"].index(task)
   return jax.jit(lambda obs: jnp.clip(algo.policy(params, i, obs)[0], -1, 1))

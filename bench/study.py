@@ -59,7 +59,7 @@ def main(args: argparse.Namespace) -> None:
     if any(not 0 <= a <= 1 for a in alphas):
       raise UsageError(f"--alpha-sweep takes a comma list of numbers in [0, 1], got {args.alpha_sweep!r}")
     # The study's own MT-AC already runs at --alpha (the paper's 0.5 by default).
-    study_alpha = args.alpha if args.alpha is not None else algos.Config().alpha
+    study_alpha = args.alpha if args.alpha is not None else algos.ALGOS["mtac"].Config().alpha
     has_mtac = "mtac" in algo.split(",")
     algo += "".join(f",mtac@alpha={a:g}" for a in alphas if not (has_mtac and a == study_alpha))
   jobs = []   # all built (so checked) before any speed point or training runs

@@ -45,11 +45,13 @@ class Job:
 
   @property
   def run_id(self) -> str:
-    """Stable for the same job: family-or-tasks, backend, size and a hash of the config, of
-    the algorithms trained together (one program, one checkpoint; before 6ec71e4 their keys also
-    depended on it, and the ids of those runs stay as they were) and
-    of the tasks' revisions above 1 (so that a run of a revised task neither resumes nor counts as
-    finished from one of the old task; runs of revision-1 tasks keep their ids)."""
+    """Stable for the same job: family-or-tasks, backend, size and a hash of the common config,
+    of the algorithms trained together with their overrides (one program, one checkpoint; before
+    6ec71e4 their keys also depended on it, and the ids of those runs stay as they were) and of
+    the tasks' revisions above 1 (so that a run of a revised task neither resumes nor counts as
+    finished from one of the old task; runs of revision-1 tasks keep their ids). Runs from before
+    the per-algorithm configs hashed every algorithm's hyperparameters with the common ones, so
+    their ids differ from a re-run's: such a re-run starts afresh rather than resuming them."""
     families = {t.rsplit("-", 1)[0] for t in self.tasks}
     what = families.pop() if len(families) == 1 and len(self.tasks) == 3 else "+".join(self.tasks)
     revised = {t: r for t, r in self.task_revisions.items() if r != 1}
@@ -263,7 +265,9 @@ def add_parser(sub):
   p.set_defaults(run=main)
 
 
-def config_from_args(args, **defaults) -> Config:
+def config_from_args(args, **defaults) -> tuple[Config, dict]:
+  """The job's common Config, and the values given for algorithms' own hyperparameters (--alpha,
+  or keys of the --config file that an algorithm's Config adds, such as kl_coef)."""
   values = dict(defaults)
   if args.config:
     try:
@@ -273,19 +277,51 @@ def config_from_args(args, **defaults) -> Config:
   for field in ("seeds", "episodes", "num_envs", "alpha"):
     if getattr(args, field) is not None:
       values[field] = getattr(args, field)
-  return Config.from_dict(values)
+  common = [f.name for f in dataclasses.fields(Config)]
+  own = {k: v for k, v in values.items() if k not in common}
+  unknown = sorted(k for k in own if not readers(k))
+  if unknown:
+    valid = list(dict.fromkeys([*common, *(k for cls in algos.ALGOS.values() for k in cls.settings())]))
+    raise UsageError(f"unknown config key(s) {unknown}; valid keys: {', '.join(valid)}")
+  try:
+    return Config.from_dict({k: v for k, v in values.items() if k in common}), own
+  except ValueError as e:
+    raise UsageError(str(e)) from None
+
+
+def readers(key: str) -> list[str]:
+  """The algorithms whose config has this field as their own setting."""
+  return [name for name, cls in algos.ALGOS.items() if key in cls.settings()]
+
+
+def with_own_hyperparameters(spec: str, own: dict) -> str:
+  """"mtac" with --alpha 0.25 -> "mtac@alpha=0.25": a job-wide value of an algorithm's own
+  hyperparameter becomes an override of each algorithm that reads it, unless its name sets it or
+  the value is its default; so the variant is named in its results as a sweep's points are."""
+  name, overrides = algos.parse_variant(spec)
+  cls = algos.ALGOS[name]
+  default = cls.Config()
+  extra = "".join(f"@{k}={format(v, 'g') if isinstance(v, float) else json.dumps(v)}"
+                  for k, v in own.items()
+                  if k in cls.settings() and k not in overrides and v != getattr(default, k))
+  return spec + extra
 
 
 def job_from_args(args, reduced: bool = False, **defaults) -> Job:
   names = tuple(s.strip() for s in args.algo.split(",") if s.strip())
-  config = config_from_args(args, **defaults)
+  config, own = config_from_args(args, **defaults)
   try:
+    names = tuple(with_own_hyperparameters(spec, own) for spec in names)
     for spec in names:
       algos.variant_config(spec, config)
   except ValueError as e:
     raise UsageError(str(e)) from None
   if not names:
     raise UsageError(f"--algo: name at least one of {', '.join(algos.ALGOS)}")
+  unread = sorted(k for k in own if not any(k in algos.ALGOS[algos.parse_variant(s)[0]].settings() for s in names))
+  if unread:
+    raise UsageError(f"config key(s) {unread} belong to algorithms not trained here (--algo {args.algo}): "
+                     + "; ".join(f"{k} is {', '.join(readers(k))}'s" for k in unread))
   refuse_repeats(names, "algorithm")
   if args.family:
     tasks = envs.family_tasks(args.family)

@@ -12,7 +12,8 @@ import envs
 from algos import core, nets
 from algos.base import Batch
 from algos.config import Config
-from algos.distral import compose
+from algos.distral import DistralConfig, compose
+from algos.mtac import MTACConfig
 from envs import layout
 
 TASKS = [envs.parse_task(f"reacher-{n}") for n in (2, 3, 4)]
@@ -45,7 +46,7 @@ def test_shared_critic_sees_the_zero_padded_layout():
 @pytest.mark.parametrize("alpha", [0.0, 0.5, 1.0])
 def test_mtac_actor_gradient_follows_eq_9(alpha):
   """d loss / d actor_i equals the gradient of -mean(((1-a) A_i + a A_0) * log pi_i)."""
-  cfg = Config(alpha=alpha, n_step=3, gamma=0.9)
+  cfg = MTACConfig(alpha=alpha, n_step=3, gamma=0.9)
   algo = algos.make("mtac", cfg, TASKS)
   params = algo.init(jax.random.key(0))
   batches = tuple(fake_batch(t, jax.random.key(i + 1)) for i, t in enumerate(TASKS))
@@ -74,7 +75,7 @@ def test_mtac_actor_gradient_follows_eq_9(alpha):
 
 def test_mtac_at_alpha_0_gives_its_agents_exactly_a2c_gradients():
   """The alpha sweep's alpha = 0 end is A2C: the shared critic is trained but moves nothing else."""
-  config = Config(alpha=0.0)
+  config = MTACConfig(alpha=0.0)
   a2c, mtac = algos.make("a2c", config, TASKS), algos.make("mtac", config, TASKS)
   params = mtac.init(jax.random.key(0))
   batches = tuple(fake_batch(t, jax.random.key(i)) for i, t in enumerate(TASKS))
@@ -124,7 +125,7 @@ def test_gaussian_kl_and_entropy_closed_forms():
 
 def test_distral_kl_term_only_covers_the_tasks_own_actions():
   """The 2-link task's KL to pi_0 must not depend on pi_0's outputs for joints 3 and 4."""
-  algo = algos.make("distral-1col", Config(kl_coef=1.0, ent_coef=0.0), TASKS)
+  algo = algos.make("distral-1col", DistralConfig(kl_coef=1.0, ent_coef=0.0), TASKS)
   params = algo.init(jax.random.key(0))
   batch = fake_batch(TASKS[0], jax.random.key(3))
   def kl_of(distilled):
@@ -139,18 +140,38 @@ def test_distral_kl_term_only_covers_the_tasks_own_actions():
 
 def test_a_variant_overrides_only_its_own_config_fields():
   specs = [envs.parse_task(f"reacher-{n}") for n in (2, 3, 4)]
-  base = algos.Config(seeds=3, alpha=0.5)
+  base = algos.Config(seeds=3)
   algo = algos.make("mtac@alpha=0.25@n_step=5", base, specs)
   assert type(algo).__name__ == "MTAC"
-  assert algo.config == dataclasses.replace(base, alpha=0.25, n_step=5)
+  assert algo.config == MTACConfig(seeds=3, alpha=0.25, n_step=5)
   assert algos.slug("mtac@alpha=0.25") == "mtac-alpha0.25"
-  assert algos.make("mtac", base, specs).config is base
+  assert algos.make("mtac", base, specs).config == MTACConfig(seeds=3)
+  assert algos.make("a2c", MTACConfig(seeds=3, alpha=0.1), specs).config == base   # alpha: not A2C's
   with pytest.raises(ValueError, match="field one of mtac's settings .*alpha"):
     algos.parse_variant("mtac@learning_rate=1")    # the trainer's, shared by the whole program
   with pytest.raises(ValueError, match="a2c's settings"):
     algos.parse_variant("a2c@alpha=0")             # A2C reads no alpha: it would be A2C again
   with pytest.raises(ValueError, match="valid algorithms"):
     algos.parse_variant("ppo@alpha=1")
+  with pytest.raises(ValueError, match="alpha must be in"):
+    algos.make("mtac@alpha=2", base, specs)
+
+
+def test_a_new_algorithm_brings_its_own_hyperparameters_in_its_own_class(monkeypatch):
+  """What one file under algos/ declares is all it takes: a Config subclass named as its
+  `Config` makes its fields settings that names and --config files may set."""
+  @dataclasses.dataclass(frozen=True)
+  class ClippedConfig(Config):
+    clip: float = 0.2
+
+  class Clipped(algos.ALGOS["a2c"]):
+    name = "clipped"
+    Config = ClippedConfig
+
+  monkeypatch.setitem(algos.ALGOS, "clipped", Clipped)
+  assert Clipped.settings() == ("n_step", "gamma", "init_log_std", "entropy_coef", "clip")
+  assert algos.make("clipped@clip=0.1", Config(), TASKS).config == ClippedConfig(clip=0.1)
+  assert "clip" not in algos.ALGOS["mtac"].settings()
 
 
 def _gaussian_logp(mean, log_std, action):
@@ -164,7 +185,7 @@ def _gaussian_logp(mean, log_std, action):
 def test_distral_critic_learns_teh_et_al_regularised_reward(name):
   """Teh et al. Eq. 1: the returns are of r + c_KL log pi_0(a|s) - (c_KL + c_Ent) log pi_i(a|s),
   so the critic's n-step targets are built from that reward, not from r."""
-  cfg = Config(kl_coef=0.3, ent_coef=0.2, n_step=3, gamma=0.9)
+  cfg = DistralConfig(kl_coef=0.3, ent_coef=0.2, n_step=3, gamma=0.9)
   algo = algos.make(name, cfg, TASKS)
   params = algo.init(jax.random.key(0))
   batches = tuple(fake_batch(t, jax.random.key(i + 1)) for i, t in enumerate(TASKS))
@@ -185,7 +206,7 @@ def test_distral_critic_learns_teh_et_al_regularised_reward(name):
 def test_distral_distils_pi0_towards_the_task_policies_only():
   """pi_0 learns from c_KL * KL(pi_i || pi_0) alone: a small step on its gradient lowers the KL,
   and in 1col that term sends no gradient into the task's own actor."""
-  algo = algos.make("distral-1col", Config(kl_coef=1.0, ent_coef=0.1), TASKS)
+  algo = algos.make("distral-1col", DistralConfig(kl_coef=1.0, ent_coef=0.1), TASKS)
   params = algo.init(jax.random.key(0))
   # Move pi_i away from pi_0 so that the KL is not ~0 at init.
   params["tasks"][0]["actor"] = jax.tree.map(lambda x: x + 0.3, params["tasks"][0]["actor"])
@@ -197,7 +218,7 @@ def test_distral_distils_pi0_towards_the_task_policies_only():
   assert sum(float(after[f"kl_{i}"]) for i in range(3)) < sum(float(before[f"kl_{i}"]) for i in range(3))
   # The task actor's gradient is the A2C one on the regularised advantages (no KL term in it).
   regularised = tuple(b.replace(rewards=algo.regularised_rewards(params, i, b)) for i, b in enumerate(batches))
-  a2c = algos.make("a2c", Config(kl_coef=1.0, ent_coef=0.1), TASKS)
+  a2c = algos.make("a2c", DistralConfig(kl_coef=1.0, ent_coef=0.1), TASKS)
   g_a2c = jax.grad(lambda p: a2c.loss(p, regularised)[0])({"tasks": params["tasks"]})
   for x, y in zip(jax.tree.leaves(grad["tasks"][0]["actor"]), jax.tree.leaves(g_a2c["tasks"][0]["actor"])):
     np.testing.assert_allclose(x, y, rtol=1e-4, atol=1e-7)
@@ -212,7 +233,7 @@ def test_distral_2col_starts_at_the_common_initial_std():
 
 
 def test_distral_rejects_coefficients_it_cannot_use():
-  with pytest.raises(ValueError, match="distral-2col ent_coef > 0"):
-    algos.make("distral-2col", Config(ent_coef=0.0), TASKS).init(jax.random.key(0))
+  with pytest.raises(ValueError, match="distral-2col needs ent_coef > 0"):
+    algos.make("distral-2col", DistralConfig(ent_coef=0.0), TASKS).init(jax.random.key(0))
   with pytest.raises(ValueError, match="kl_coef >= 0"):
-    algos.make("distral-1col", Config(kl_coef=-1.0), TASKS).init(jax.random.key(0))
+    algos.make("distral-1col@kl_coef=-1", Config(), TASKS)

@@ -63,6 +63,9 @@ def test_bad_arguments_get_one_line_and_exit_2(argv, message, capsys, tmp_path):
     ({"seeds": "many"}, "config key 'seeds' must be int, got str"),
     ({"hidden": [40, "x"]}, "'hidden' must be a list of ints"),
     ({"alpha": 2.0}, "alpha must be in [0, 1]"),
+    ({"kl_coef": 0.1}, "config key(s) ['kl_coef'] belong to algorithms not trained here (--algo mtac): "
+                       "kl_coef is distral-1col, distral-2col's"),
+    ({"clip": 0.1}, "unknown config key(s) ['clip']; valid keys: episodes"),
 ])
 def test_bad_config_files(config, message, capsys, tmp_path):
   path = tmp_path / "config.json"
@@ -71,6 +74,22 @@ def test_bad_config_files(config, message, capsys, tmp_path):
   code, err = run(["train", "--config", str(path), "--out", str(out)], capsys)
   assert code == 2 and len(err.splitlines()) == 1 and message in err, err
   assert not out.exists()
+
+
+def test_an_algorithms_own_hyperparameter_given_job_wide_names_its_variant(tmp_path):
+  """--alpha (or a --config key of one algorithm's own Config) becomes that algorithm's
+  override, so the run is named as the sweep's points are; at its default it changes nothing."""
+  from bench import train
+  from bench.__main__ import build_parser
+  path = tmp_path / "config.json"
+  path.write_text(json.dumps({"kl_coef": 0.02, "seeds": 2}))
+  args = build_parser().parse_args(["train", "--algo", "mtac,a2c,distral-1col,mtac@alpha=0",
+                                    "--alpha", "0.25", "--config", str(path)])
+  job = train.job_from_args(args)
+  assert job.algos == ("mtac@alpha=0.25", "a2c", "distral-1col@kl_coef=0.02", "mtac@alpha=0")
+  assert job.config.seeds == 2
+  default = build_parser().parse_args(["train", "--algo", "mtac", "--alpha", "0.5"])
+  assert train.job_from_args(default).algos == ("mtac",)
 
 
 def test_real_process_exit_code_and_no_traceback(tmp_path):
