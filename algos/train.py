@@ -54,8 +54,9 @@ class Trainer:
   devices: int = 1
   # Step the tasks of one episode length in one scan (see _rollouts). The results are the same
   # bits either way; on 2 CPU cores separate scans ran 1.25x faster (the four algorithms on
-  # Reacher, 5 seeds, interleaved in one process); on a GPU it is still to be measured
-  # (`bench speed --train --fuse-tasks off,on`).
+  # Reacher, 5 seeds, interleaved in one process), and on an H100 with warp it was no faster
+  # (0.170 against 0.167 s per update, the four algorithms at 20 seeds on Reacher; `bench speed
+  # --train --fuse-tasks off,on`): the update's sequential steps are not what bounds it there.
   fuse_tasks: bool = False
 
   def __post_init__(self):
