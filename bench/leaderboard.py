@@ -34,11 +34,11 @@ def load_runs(root: Path, left_out: list[str] | None = None) -> list[dict]:
   runs, left_out = [], [] if left_out is None else left_out
   for p in sorted((root / "runs").glob("*.json")):
     run = results.load_json(p, "run")
-    seeds = len(run["curves"][run["tasks"][0]]["success"])
     recorded = run.get("task_revisions", {})   # files from before revisions: revision 1
     now = {t: envs.parse_task(t).revision for t in run["tasks"]}
     stale = [f"{t} revision {recorded.get(t, 1)} (now {r})" for t, r in now.items() if r != recorded.get(t, 1)]
-    scoreless = not any(_finite_from_start(run, s) for s in range(seeds))
+    # A seed freezes on all its tasks at once, so the first task's curves tell.
+    scoreless = all(frozen_before_first_point(c) for c in run["curves"][run["tasks"][0]]["return"])
     why = ("every seed went non-finite before its first curve point (see its 'nonfinite' entries)"
            if scoreless else f"made on {', '.join(stale)}" if stale else None)
     if why:
@@ -190,20 +190,22 @@ def seed_curves(run: dict, task: str, key: str) -> np.ndarray:
   rows = []
   for seed, curve in enumerate(run["curves"][task][key]):
     x = np.array([np.nan if v is None else v for v in curve], float)
-    finite = np.flatnonzero(np.isfinite(x))
-    if len(finite) == 0:
+    if frozen_before_first_point(curve):
       if key == "success":
         rows.append(np.zeros_like(x))
       continue
-    x[finite[-1] + 1:] = x[finite[-1]]
+    last = np.flatnonzero(np.isfinite(x))[-1]
+    x[last + 1:] = x[last]
     rows.append(x)
   if not rows:
     raise results.ResultsError(f"{run['run_id']}: every seed of {task} went non-finite at once; nothing to score")
   return np.asarray(rows)
 
 
-def _finite_from_start(run: dict, seed: int) -> bool:
-  return all(c["return"][seed][0] is not None for c in run["curves"].values())
+def frozen_before_first_point(curve: list) -> bool:
+  """One seed's curve has no finite point: the NaN guard froze it before its first (a frozen
+  seed's points are null from the update it froze at)."""
+  return not np.isfinite(np.array([np.nan if v is None else v for v in curve], float)).any()
 
 
 def task_row(run: dict, task: str) -> dict:
