@@ -33,7 +33,7 @@ def parse_variant(spec: str) -> tuple[str, dict]:
   for pair in pairs:
     key, eq, value = pair.partition("=")
     if key not in ALGOS[name].settings() or not eq:
-      raise ValueError(f"{spec!r}: per-algorithm overrides are <field>=<number> with field one of "
+      raise ValueError(f"{spec!r}: per-algorithm overrides are <field>=<value> with field one of "
                        f"{name}'s settings {', '.join(ALGOS[name].settings())}; got {pair!r}")
     try:
       overrides[key] = json.loads(value)
@@ -54,6 +54,22 @@ def variant_config(spec: str, config: Config | dict) -> Config:
   return cls.from_dict({**{k: v for k, v in values.items() if k in fields}, **overrides})
 
 
+def variant_name(name: str, overrides: dict) -> str:
+  """The one name of an algorithm with these overrides: values as its Config types them, in its
+  settings' order, those at their default dropped, numbers in their shortest exact form. So
+  "mtac@alpha=0.0" and "mtac@alpha=0" are "mtac@alpha=0", and "mtac@alpha=0.5" is "mtac": one
+  experiment, one name, one run id."""
+  cls = ALGOS[name]
+  config, default = variant_config(name, {**cls.Config().to_dict(), **overrides}), cls.Config()
+  def text(v):
+    if isinstance(v, float):
+      short = format(v, "g")
+      return short if float(short) == v else repr(v)
+    return json.dumps(v)
+  return name + "".join(f"@{k}={text(getattr(config, k))}" for k in cls.settings()
+                        if k in overrides and getattr(config, k) != getattr(default, k))
+
+
 def slug(spec: str) -> str:
   """A file-name-safe form: "mtac@alpha=0.25" -> "mtac-alpha0.25"."""
   return spec.replace("@", "-").replace("=", "")
@@ -65,4 +81,4 @@ def make(spec: str, config: Config | dict, tasks) -> Algorithm:
 
 
 __all__ = ["ALGOS", "Algorithm", "Batch", "Config", "make", "parse_variant",
-           "slug", "variant_config"]
+           "slug", "variant_config", "variant_name"]

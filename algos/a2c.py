@@ -14,6 +14,7 @@ from algos.base import Algorithm, register
 
 @register("a2c")
 class A2C(Algorithm):
+  shares_across_tasks = False
 
   def init(self, key):
     keys = jax.random.split(key, len(self.tasks))

@@ -46,6 +46,21 @@ class Algorithm:
   # The fields of the common Config that an algorithm reads itself (the trainer reads the rest:
   # episodes, seeds, the learning rate, ...).
   common_settings: ClassVar[tuple[str, ...]] = ("n_step", "gamma", "init_log_std", "entropy_coef")
+  # Whether the tasks' agents share anything (a critic, a distilled policy): then a result on one
+  # task depends on which tasks trained beside it, and the leaderboard names runs that did not
+  # train the whole family. A2C's agents share nothing.
+  shares_across_tasks: ClassVar[bool] = True
+
+  def __init_subclass__(cls, **kwargs):
+    super().__init_subclass__(**kwargs)
+    # A common field's default is the job's (one value per program), so a Config subclass that
+    # redefines one would be silently overridden: refuse it where it is written.
+    for f in dataclasses.fields(config_lib.Config):
+      own = next(g for g in dataclasses.fields(cls.Config) if g.name == f.name)
+      if own.default != f.default or own.default_factory != f.default_factory:
+        raise TypeError(f"{cls.__name__}.Config redefines the common field {f.name!r}; common fields take "
+                        f"the job's value (set it per run with name@{f.name}=..., or --config); add a new "
+                        "field for a hyperparameter of the algorithm's own")
 
   @classmethod
   def settings(cls) -> tuple[str, ...]:

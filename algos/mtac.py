@@ -34,6 +34,7 @@ class MTACConfig(Config):
 class MTAC(A2C):
   """A2C's agents (and policy) plus the shared critic."""
   Config = MTACConfig
+  shares_across_tasks = True   # the shared critic (A2C's agents share nothing)
 
   def init(self, key):
     k_tasks, k_shared = jax.random.split(key)

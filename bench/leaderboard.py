@@ -153,9 +153,11 @@ def hyperparameters_off_default(run: dict) -> dict:
 
 def _whole_family(run: dict) -> bool:
   """A multi-task algorithm trained on its family's 2-, 3- and 4-link tasks together, as in the
-  paper (A2C trains each task alone either way)."""
+  paper (A2C, whose agents share nothing, trains each task alone either way)."""
   family = run.get("family")
-  return run["algo"] == "a2c" or (family is not None and set(run["tasks"]) == set(envs.family_tasks(family)))
+  cls = algos.ALGOS.get(run["algo"])
+  independent = cls is not None and not cls.shares_across_tasks
+  return independent or (family is not None and set(run["tasks"]) == set(envs.family_tasks(family)))
 
 
 def is_paper_algorithm(run: dict) -> bool:

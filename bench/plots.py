@@ -22,9 +22,20 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+import algos  # noqa: E402
 from bench import leaderboard, results  # noqa: E402
 
 COLOURS = {"mtac": "tab:red", "a2c": "tab:blue", "distral-1col": "tab:green", "distral-2col": "tab:orange"}
+SPARE_COLOURS = ("tab:purple", "tab:brown", "tab:pink", "tab:gray", "tab:olive", "tab:cyan")
+
+
+def colour(algo: str) -> str:
+  """The paper's four algorithms keep their colours in every figure; any other takes a spare one
+  by its place among the registered algorithms, so that it too keeps it from figure to figure."""
+  if algo in COLOURS:
+    return COLOURS[algo]
+  others = [n for n in algos.ALGOS if n not in COLOURS]
+  return SPARE_COLOURS[(others.index(algo) if algo in others else len(others)) % len(SPARE_COLOURS)]
 METRICS = (("return", "reward per episode"), ("success", "success rate"))
 
 
@@ -97,7 +108,7 @@ def family_curves(runs: list[dict], out: Path) -> list[Path]:
           continue
         c = r["curves"][task]
         for row, (key, _) in enumerate(METRICS):
-          _band(axes[row, j], np.asarray(c["episodes"]), leaderboard.seed_curves(r, task, key), r["algo"], COLOURS.get(r["algo"]), key)
+          _band(axes[row, j], np.asarray(c["episodes"]), leaderboard.seed_curves(r, task, key), r["algo"], colour(r["algo"]), key)
     for j, task in enumerate(tasks):
       axes[0, j].set_title(task)
       for row, (_, label) in enumerate(METRICS):

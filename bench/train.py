@@ -246,7 +246,8 @@ def add_job_arguments(p: argparse.ArgumentParser, algo_default: str) -> None:
   p.add_argument("--episodes", type=positive_int, default=None, help="episodes per task")
   p.add_argument("--num-envs", type=positive_int, default=None, help="episodes per task per update")
   p.add_argument("--alpha", type=float, default=None, help="MT-AC's transfer weight")
-  p.add_argument("--config", help="JSON file of Config fields (see algos/config.py)")
+  p.add_argument("--config", help="JSON file of config fields: the common ones (algos/config.py) and "
+                 "any algorithm's own (its Config, in its file under algos/)")
   p.add_argument("--seed", type=int, default=0)
   p.add_argument("--devices", type=positive_int, default=1, help="split the seeds over N local devices")
   p.add_argument("--resume", action="store_true", help="continue from each run's last checkpoint")
@@ -294,34 +295,35 @@ def readers(key: str) -> list[str]:
   return [name for name, cls in algos.ALGOS.items() if key in cls.settings()]
 
 
-def with_own_hyperparameters(spec: str, own: dict) -> str:
-  """"mtac" with --alpha 0.25 -> "mtac@alpha=0.25": a job-wide value of an algorithm's own
-  hyperparameter becomes an override of each algorithm that reads it, unless its name sets it or
-  the value is its default; so the variant is named in its results as a sweep's points are."""
-  name, overrides = algos.parse_variant(spec)
-  cls = algos.ALGOS[name]
-  default = cls.Config()
-  extra = "".join(f"@{k}={format(v, 'g') if isinstance(v, float) else json.dumps(v)}"
-                  for k, v in own.items()
-                  if k in cls.settings() and k not in overrides and v != getattr(default, k))
-  return spec + extra
+def algorithm_names(specs: tuple[str, ...], own: dict) -> tuple[str, ...]:
+  """Each --algo name as its one variant name (algos.variant_name: "mtac@alpha=0.5" is "mtac"),
+  with the job-wide values of algorithms' own hyperparameters (--alpha, --config keys) as
+  overrides of each algorithm that reads them, where its name does not set them: "mtac" with
+  --alpha 0.25 is "mtac@alpha=0.25", named in its results as a sweep's points are."""
+  names = []
+  for spec in specs:
+    name, overrides = algos.parse_variant(spec)
+    job_wide = {k: v for k, v in own.items() if k in algos.ALGOS[name].settings()}
+    names.append(algos.variant_name(name, {**job_wide, **overrides}))
+  return tuple(names)
 
 
 def job_from_args(args, reduced: bool = False, **defaults) -> Job:
-  names = tuple(s.strip() for s in args.algo.split(",") if s.strip())
+  given = tuple(s.strip() for s in args.algo.split(",") if s.strip())
+  if not given:
+    raise UsageError(f"--algo: name at least one of {', '.join(algos.ALGOS)}")
   config, own = config_from_args(args, **defaults)
   try:
-    names = tuple(with_own_hyperparameters(spec, own) for spec in names)
-    for spec in names:
-      algos.variant_config(spec, config)
+    names = algorithm_names(given, own)
   except ValueError as e:
     raise UsageError(str(e)) from None
-  if not names:
-    raise UsageError(f"--algo: name at least one of {', '.join(algos.ALGOS)}")
-  unread = sorted(k for k in own if not any(k in algos.ALGOS[algos.parse_variant(s)[0]].settings() for s in names))
+  unread = [k for k in own if not any(k in algos.ALGOS[algos.parse_variant(n)[0]].settings() for n in names)]
   if unread:
-    raise UsageError(f"config key(s) {unread} belong to algorithms not trained here (--algo {args.algo}): "
-                     + "; ".join(f"{k} is {', '.join(readers(k))}'s" for k in unread))
+    raise UsageError("; ".join(f"{k}, given for the job, is read by {', '.join(readers(k))} only, "
+                               f"and --algo {args.algo} trains none of them" for k in unread))
+  if len(set(names)) < len(names) and len(set(given)) == len(given):
+    raise UsageError(f"--algo {args.algo} names one experiment twice: it is {', '.join(names)} once defaults "
+                     "and --alpha/--config values are applied")
   refuse_repeats(names, "algorithm")
   if args.family:
     tasks = envs.family_tasks(args.family)

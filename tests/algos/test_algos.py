@@ -157,9 +157,14 @@ def test_a_variant_overrides_only_its_own_config_fields():
     algos.make("mtac@alpha=2", base, specs)
 
 
-def test_a_new_algorithm_brings_its_own_hyperparameters_in_its_own_class(monkeypatch):
+def test_a_new_algorithm_brings_its_own_hyperparameters_in_its_own_class(monkeypatch, tmp_path):
   """What one file under algos/ declares is all it takes: a Config subclass named as its
-  `Config` makes its fields settings that names and --config files may set."""
+  `Config` makes its fields settings that names, --config files and the leaderboard's labels
+  take up, with the values given."""
+  import json
+  from bench import leaderboard, train
+  from bench.__main__ import build_parser
+
   @dataclasses.dataclass(frozen=True)
   class ClippedConfig(Config):
     clip: float = 0.2
@@ -171,7 +176,25 @@ def test_a_new_algorithm_brings_its_own_hyperparameters_in_its_own_class(monkeyp
   monkeypatch.setitem(algos.ALGOS, "clipped", Clipped)
   assert Clipped.settings() == ("n_step", "gamma", "init_log_std", "entropy_coef", "clip")
   assert algos.make("clipped@clip=0.1", Config(), TASKS).config == ClippedConfig(clip=0.1)
-  assert "clip" not in algos.ALGOS["mtac"].settings()
+  path = tmp_path / "config.json"
+  path.write_text(json.dumps({"clip": 0.123456789}))
+  job = train.job_from_args(build_parser().parse_args(["train", "--algo", "clipped,a2c", "--config", str(path)]))
+  assert job.algos == ("clipped@clip=0.123456789", "a2c")
+  recorded = algos.variant_config(job.algos[0], job.config).to_dict()   # what its results file holds
+  assert recorded["clip"] == 0.123456789
+  run = {"algo": "clipped", "config": recorded, "tasks": ["reacher-2"], "family": None}
+  assert leaderboard.algo_label(run) == "clipped (clip 0.123457)"   # shares nothing: no "on ... only"
+
+
+def test_a_config_subclass_may_not_redefine_a_common_field():
+  """The common fields take the job's value, so a different default there would be ignored."""
+  @dataclasses.dataclass(frozen=True)
+  class ShortConfig(Config):
+    n_step: int = 5
+
+  with pytest.raises(TypeError, match="redefines the common field 'n_step'"):
+    class Short(algos.ALGOS["a2c"]):
+      Config = ShortConfig
 
 
 def _gaussian_logp(mean, log_std, action):

@@ -63,8 +63,8 @@ def test_bad_arguments_get_one_line_and_exit_2(argv, message, capsys, tmp_path):
     ({"seeds": "many"}, "config key 'seeds' must be int, got str"),
     ({"hidden": [40, "x"]}, "'hidden' must be a list of ints"),
     ({"alpha": 2.0}, "alpha must be in [0, 1]"),
-    ({"kl_coef": 0.1}, "config key(s) ['kl_coef'] belong to algorithms not trained here (--algo mtac): "
-                       "kl_coef is distral-1col, distral-2col's"),
+    ({"kl_coef": 0.1}, "kl_coef, given for the job, is read by distral-1col, distral-2col only, and "
+                       "--algo mtac trains none of them"),
     ({"clip": 0.1}, "unknown config key(s) ['clip']; valid keys: episodes"),
 ])
 def test_bad_config_files(config, message, capsys, tmp_path):
@@ -90,6 +90,25 @@ def test_an_algorithms_own_hyperparameter_given_job_wide_names_its_variant(tmp_p
   assert job.config.seeds == 2
   default = build_parser().parse_args(["train", "--algo", "mtac", "--alpha", "0.5"])
   assert train.job_from_args(default).algos == ("mtac",)
+
+
+@pytest.mark.parametrize("algo,extra,names", [
+    ("mtac@alpha=0.0,a2c", [], ("mtac@alpha=0", "a2c")),            # one experiment, one name
+    ("mtac@alpha=0.5", [], ("mtac",)),                              # the default is no variant
+    ("mtac@alpha=0.25@n_step=5", [], ("mtac@n_step=5@alpha=0.25",)),   # the settings' order
+    ("mtac", ["--alpha", "0.1234567"], ("mtac@alpha=0.1234567",)),  # the value given, exactly
+])
+def test_each_experiment_has_one_algorithm_name(algo, extra, names):
+  from bench import train
+  from bench.__main__ import build_parser
+  assert train.job_from_args(build_parser().parse_args(["train", "--algo", algo, *extra])).algos == names
+
+
+def test_one_experiment_named_twice_is_refused_with_the_names_it_became(capsys, tmp_path):
+  code, err = run(["train", "--algo", "mtac,mtac@alpha=0.25", "--alpha", "0.25", "--out", str(tmp_path)], capsys)
+  assert code == 2 and "names one experiment twice: it is mtac@alpha=0.25, mtac@alpha=0.25" in err, err
+  code, err = run(["train", "--algo", "mtac,mtac@alpha=0.5", "--out", str(tmp_path)], capsys)
+  assert code == 2 and "it is mtac, mtac once defaults" in err, err
 
 
 def test_real_process_exit_code_and_no_traceback(tmp_path):
