@@ -104,7 +104,10 @@ class Algorithm:
     return values, adv, target
 
   def critic_loss(self, values, target, batch: Batch):
-    """Eq. 5/12 as a mean over the episode's steps (Adam makes sum and mean equivalent)."""
+    """Eq. 5/12 as a mean over the episode's valid steps rather than their sum: the two differ by
+    the step count, which changes from update to update as episodes end earlier, and which
+    Adam's normalisation largely (not exactly) absorbs; the mean keeps the scale of the loss the
+    same for a 100-step Reacher and a 200-step Grasp episode."""
     return core.masked_mean((values[:-1] - target) ** 2, batch.valid)
 
   def actor_loss(self, i: int, params, batch: Batch, advantage, dist=None):

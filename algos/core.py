@@ -14,7 +14,11 @@ import jax.numpy as jnp
 
 def n_step_targets(rewards, values, terminated, n: int, gamma: float):
   """y_t = r_t + g r_{t+1} + ... + g^{j-1} r_{t+j-1} + g^j V(s_{t+j}) with j = min(n, T - t),
-  cut at the first terminal transition inside the window (then with no bootstrap)."""
+  cut at the first terminal transition inside the window (then with no bootstrap). The paper's
+  Eq. 4, 7, 8 and 10 print the bootstrap as g^{n-1} V(s_{t+n}) after n rewards, which would
+  discount V like the last reward; this is the standard n-step return, g^n after n rewards.
+  Rewards and values must be finite past the episode's end too (0 * NaN is NaN): the trainer
+  makes them so (algos/train.py, _batches)."""
   T = rewards.shape[0]
   t = jnp.arange(T)
   target = jnp.zeros(T, rewards.dtype)

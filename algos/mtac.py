@@ -4,6 +4,15 @@ V0 sees every task's states in the family's shared padded layout (Eq. 6, 7); eac
 A_total = (1 - alpha) * A_i + alpha * A_0 (Eq. 8-11); each task's own critic is trained as in
 Eq. 12. With alpha = 0 the actors ignore V0 and this is A2C (plus a V0 that is trained but
 unused).
+
+Two readings of the paper, made explicit:
+- Eq. 12 says a task critic's target is "given in Eq. 7", which bootstraps from V0; we bootstrap
+  it from the task's own critic, as its advantage (Eq. 10) does: V_i learns task i's values.
+- V0's loss is the sum over tasks of each task's mean squared error, one Adam step per update.
+  Eq. 6 is one sum over every task's steps, but Algorithm 1 takes V0's gradient inside its loop
+  over tasks (line 18), a step per task; under Adam such steps weigh each task alike whatever its
+  episode's length, as the sum of means does. The pooled sum would weigh tasks by their valid
+  steps, so a task whose episodes end early in success would count for less in V0.
 """
 
 from __future__ import annotations

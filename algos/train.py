@@ -13,7 +13,9 @@ whichever algorithms train beside it, and algorithms compared at one seed meet t
 
 Each update, every task plays `num_envs` whole episodes from reset per algorithm and seed
 (`num_envs = 1` is the paper's Algorithm 1), then every network takes one Adam step on its
-algorithm's loss. Env steps are counted as transitions inside episodes (`steps`); an episode
+algorithm's loss. (Algorithm 1 steps task by task inside its loop over tasks; for the per-task
+networks, whose parameters are disjoint, that is the same step; a shared network, MT-AC's V0 or
+Distral's pi_0, takes one step on the sum of its tasks' terms instead of one per task.) Env steps are counted as transitions inside episodes (`steps`); an episode
 that succeeds early stops counting, while the batch's physics runs on to the step limit.
 """
 
@@ -142,12 +144,16 @@ class Trainer:
     last_obs = last_obs.reshape(A, E, -1)
     batches, logs = [], []
     # The physics keeps stepping after an episode ends (masked out by `valid`); should it go
-    # non-finite there, those values must not reach the networks or the logs. A non-finite value
-    # inside an episode is caught by `nonfinite` below, which freezes that seed.
+    # non-finite there, those values must not reach the networks or the logs: a masked-out NaN
+    # still turns a gradient into NaN (0 * NaN), and a Distral reward built from a NaN action
+    # would carry it into the n-step targets. So the observations, rewards and the actions drawn
+    # from them are made finite there. A non-finite value inside an episode is caught by
+    # `nonfinite` below, which freezes that seed.
     finite = lambda x: jnp.nan_to_num(x, nan=0.0, posinf=0.0, neginf=0.0)
     for a in range(A):
       v = valid[:, a]
-      batches.append(Batch(finite(jnp.concatenate([obs[:, a], last_obs[None, a]])), actions[:, a],
+      batches.append(Batch(finite(jnp.concatenate([obs[:, a], last_obs[None, a]])),
+                           jnp.where(v[..., None] > 0, actions[:, a], 0.0),
                            finite(rewards[:, a]), terminated[:, a], v))
       inside = lambda x: jnp.where(v > 0, x, 0.0)
       logs.append({"return": inside(rewards[:, a]).sum(0).mean(),

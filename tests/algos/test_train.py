@@ -83,3 +83,32 @@ def test_tasks_stepped_in_one_scan_give_the_same_bits():
   (a, logs_a), (b, logs_b) = out
   for x, y in zip(jax.tree.leaves((a.params, logs_a)), jax.tree.leaves((b.params, logs_b))):
     np.testing.assert_array_equal(np.asarray(x), np.asarray(y))
+
+
+def test_physics_gone_non_finite_after_an_episode_ends_reaches_no_gradient():
+  """After a success the batch's physics steps on, masked out; should it go NaN there, the
+  observations, rewards and the actions drawn from them must not reach any loss or gradient
+  (a masked NaN still makes a NaN gradient, and Distral builds its reward from the actions)."""
+  A, E, T = 4, 2, 6
+  cfg = Config(seeds=1, episodes=E, num_envs=E, chunk=1)
+  trainer = Trainer(cfg, ("a2c", "mtac", "distral-1col", "distral-2col"),
+                    ("reacher-2", "reacher-3", "reacher-4"), "mujoco")
+  key = jax.random.key(0)
+  valid = jnp.broadcast_to((jnp.arange(T) < 3)[:, None], (T, A * E)).astype(jnp.float32)
+  after = (valid == 0)
+  per_task = []
+  for env in trainer.envs:
+    o, u = env.task.observation_size, env.task.action_size
+    k1, k2, k3, key = jax.random.split(key, 4)
+    poison = lambda x: jnp.where(after.reshape(T, A * E, *([1] * (x.ndim - 2))), jnp.nan, x)
+    traj = (poison(jax.random.normal(k1, (T, A * E, o))), poison(jax.random.normal(k2, (T, A * E, u))),
+            poison(jax.random.normal(k3, (T, A * E))), jnp.zeros((T, A * E)).at[2].set(1.0), valid,
+            jnp.zeros((T, A * E)), jnp.zeros((T, A * E)))
+    per_task.append(trainer._batches(traj, jnp.full((A * E, o), jnp.nan)))
+  for a, algo in enumerate(trainer.algos):
+    params = algo.init(jax.random.key(a))
+    batches = tuple(batches[a] for batches, _ in per_task)
+    loss, grads = jax.value_and_grad(lambda p: algo.loss(p, batches)[0])(params)
+    assert np.isfinite(loss), algo.name
+    assert all(np.isfinite(g).all() for g in jax.tree.leaves(grads)), algo.name
+    assert all(float(logs[a]["nonfinite"]) == 0 for _, logs in per_task)   # nothing inside an episode
