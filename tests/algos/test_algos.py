@@ -43,6 +43,24 @@ def test_shared_critic_sees_the_zero_padded_layout():
                              algo.critic_net().apply(params["shared_critic"], manual))
 
 
+def test_shared_critic_loss_is_each_tasks_mean_squared_td_error_over_its_valid_steps():
+  """V0's term for task i, written out in numpy with n = 1: y_t = r_t + g (1 - d_t) V0(s_{t+1}),
+  over the steps before the episode ended only (algos/mtac.py says why a mean per task)."""
+  algo = algos.make("mtac", MTACConfig(n_step=1, gamma=0.9), TASKS)
+  params = algo.init(jax.random.key(0))
+  batches = []
+  for i, t in enumerate(TASKS):
+    b = fake_batch(t, jax.random.key(i + 7), T=6, E=2)
+    batches.append(b.replace(valid=jnp.asarray([[1, 1]] * 4 + [[1, 0]] * 2, jnp.float32)))
+  _, metrics = algo.loss(params, tuple(batches))
+  for i, b in enumerate(batches):
+    v0 = np.asarray(algo.critic_net().apply(params["shared_critic"], algo.padded(i, b.obs)), np.float64)
+    r, d, valid = (np.asarray(x, np.float64) for x in (b.rewards, b.terminated, b.valid))
+    y = r + 0.9 * (1 - d) * v0[1:]
+    expected = (((v0[:-1] - y) ** 2) * valid).sum() / valid.sum()
+    np.testing.assert_allclose(metrics[f"shared_critic_loss_{i}"], expected, rtol=1e-4)
+
+
 @pytest.mark.parametrize("alpha", [0.0, 0.5, 1.0])
 def test_mtac_actor_gradient_follows_eq_9(alpha):
   """d loss / d actor_i equals the gradient of -mean(((1-a) A_i + a A_0) * log pi_i)."""
