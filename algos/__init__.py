@@ -54,13 +54,16 @@ def variant_config(spec: str, config: Config | dict) -> Config:
   return cls.from_dict({**{k: v for k, v in values.items() if k in fields}, **overrides})
 
 
-def variant_name(name: str, overrides: dict) -> str:
-  """The one name of an algorithm with these overrides: values as its Config types them, in its
-  settings' order, those at their default dropped, numbers in their shortest exact form. So
-  "mtac@alpha=0.0" and "mtac@alpha=0" are "mtac@alpha=0", and "mtac@alpha=0.5" is "mtac": one
-  experiment, one name, one run id."""
+def variant_name(name: str, overrides: dict, config: Config | None = None) -> str:
+  """The one name of an algorithm with these overrides in a job of this common `config`
+  (default: Config()): values as its Config types them, in its settings' order, those that
+  change nothing dropped (equal to the job's value, or to the algorithm's default for its own
+  fields), numbers in their shortest exact form. So "mtac@alpha=0.0" and "mtac@alpha=0" are
+  "mtac@alpha=0", and "mtac@alpha=0.5" is "mtac": one experiment, one name, one run id."""
   cls = ALGOS[name]
-  config, default = variant_config(name, {**cls.Config().to_dict(), **overrides}), cls.Config()
+  job = config if config is not None else Config()
+  default = variant_config(name, job)
+  config = variant_config(name, {**default.to_dict(), **overrides})
   def text(v):
     if isinstance(v, float):
       short = format(v, "g")

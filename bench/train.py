@@ -295,7 +295,7 @@ def readers(key: str) -> list[str]:
   return [name for name, cls in algos.ALGOS.items() if key in cls.settings()]
 
 
-def algorithm_names(specs: tuple[str, ...], own: dict) -> tuple[str, ...]:
+def algorithm_names(specs: tuple[str, ...], own: dict, config: Config) -> tuple[str, ...]:
   """Each --algo name as its one variant name (algos.variant_name: "mtac@alpha=0.5" is "mtac"),
   with the job-wide values of algorithms' own hyperparameters (--alpha, --config keys) as
   overrides of each algorithm that reads them, where its name does not set them: "mtac" with
@@ -304,7 +304,7 @@ def algorithm_names(specs: tuple[str, ...], own: dict) -> tuple[str, ...]:
   for spec in specs:
     name, overrides = algos.parse_variant(spec)
     job_wide = {k: v for k, v in own.items() if k in algos.ALGOS[name].settings()}
-    names.append(algos.variant_name(name, {**job_wide, **overrides}))
+    names.append(algos.variant_name(name, {**job_wide, **overrides}, config))
   return tuple(names)
 
 
@@ -314,7 +314,7 @@ def job_from_args(args, reduced: bool = False, **defaults) -> Job:
     raise UsageError(f"--algo: name at least one of {', '.join(algos.ALGOS)}")
   config, own = config_from_args(args, **defaults)
   try:
-    names = algorithm_names(given, own)
+    names = algorithm_names(given, own, config)
   except ValueError as e:
     raise UsageError(str(e)) from None
   unread = [k for k in own if not any(k in algos.ALGOS[algos.parse_variant(n)[0]].settings() for n in names)]

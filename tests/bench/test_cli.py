@@ -97,10 +97,14 @@ def test_an_algorithms_own_hyperparameter_given_job_wide_names_its_variant(tmp_p
     ("mtac@alpha=0.5", [], ("mtac",)),                              # the default is no variant
     ("mtac@alpha=0.25@n_step=5", [], ("mtac@n_step=5@alpha=0.25",)),   # the settings' order
     ("mtac", ["--alpha", "0.1234567"], ("mtac@alpha=0.1234567",)),  # the value given, exactly
+    ("mtac@n_step=10", ["--config", "n_step5.json"], ("mtac@n_step=10",)),   # the job's is 5: kept
+    ("mtac@n_step=5", ["--config", "n_step5.json"], ("mtac",)),              # the job's value already
 ])
-def test_each_experiment_has_one_algorithm_name(algo, extra, names):
+def test_each_experiment_has_one_algorithm_name(algo, extra, names, tmp_path, monkeypatch):
   from bench import train
   from bench.__main__ import build_parser
+  monkeypatch.chdir(tmp_path)
+  (tmp_path / "n_step5.json").write_text(json.dumps({"n_step": 5}))
   assert train.job_from_args(build_parser().parse_args(["train", "--algo", algo, *extra])).algos == names
 
 
