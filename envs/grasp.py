@@ -14,10 +14,15 @@ between the fingers, halfway along them. The paper charges only the distance to 
 the ball-to-goal term alone an arm that never touches the ball gets the same return whatever it
 does (-70.7 over an episode), so the policy gradient has nothing to follow until a contact
 happens by chance. The reach term is linkarm's stated deviation (results/REPRODUCTION.md). Success: the ball is within 3 cm of the goal and held,
-that is between the fingers (0 < local x < 4.5 cm, |local y| < 2.5 cm in the palm's frame) with
-the sliding finger closed to within 1 mm of touching a ball pressed against the other finger: 9 of
-the 10 mm of travel that close the 4 cm gap on the 3 cm ball (revision 2; revision 1 asked for
-5 mm, which a ball merely lying in the open gripper's mouth, pushed by the palm, also passed).
+that is between the fingers where they are (0 < local x < 4.5 cm in the palm's frame, local y
+between the sliding finger's axis and the fixed finger's) with the sliding finger closed to within
+1 mm of touching a ball pressed against the other finger: 9 of the 10 mm of travel that close the
+4 cm gap on the 3 cm ball (revision 3. Revision 1 asked for 5 mm, which a ball merely lying in the
+open gripper's mouth, pushed by the palm, also passed; revision 2 took "between" as the open
+gripper's band, |local y| < 2.5 cm, which a ball pushed along the outside of the closed finger
+also passed).
+Every joint has the arms' 0.01 armature (envs/arm.py), the ball's and the finger's slides too:
+the ball accelerates under a push as a 24 g body would.
 Extras: ball (x, y), ball velocity (vx, vy),
 fingertip-to-ball (dx, dy), finger slide position and velocity.
 """
@@ -50,7 +55,9 @@ class GraspSpec(TaskSpec):
   n_extras = 8
   study_episodes = 5000   # the paper's budget for this family
   n_extra_actions = 1
-  revision = 2   # 2: holding needs 9 mm of finger closure (was 5 mm, which no squeeze needed)
+  # 2: holding needs 9 mm of finger closure (was 5 mm, which no squeeze needed); 3: the ball must
+  # lie between the fingers where they are, not where the open gripper's were.
+  revision = 3
 
   @property
   def target(self):
@@ -104,8 +111,13 @@ class GraspSpec(TaskSpec):
     dx, dy = self.ball(qpos) - tip
     c, s = jnp.cos(heading), jnp.sin(heading)
     local_x, local_y = c * dx + s * dy, -s * dx + c * dy
-    between = (local_x > 0) & (local_x < FINGER_LENGTH + BALL_RADIUS / 3) & (jnp.abs(local_y) < HALF_WIDTH)
-    return between & (qpos[self.n_links] > HOLD_CLOSURE)
+    # Between the fingers as they are now: the sliding one moves from y = -HALF_WIDTH towards
+    # the fixed one at +HALF_WIDTH, so the open gripper's band would also admit a ball pushed
+    # along the outside of a closed finger (revision 2 did).
+    finger = qpos[self.n_links]
+    between = ((local_x > 0) & (local_x < FINGER_LENGTH + BALL_RADIUS / 3)
+               & (local_y > -HALF_WIDTH + finger) & (local_y < HALF_WIDTH))
+    return between & (finger > HOLD_CLOSURE)
 
   def success(self, qpos, qvel, distance):
     return (distance < self.success_radius) & self.held(qpos)

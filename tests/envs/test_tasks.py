@@ -111,7 +111,20 @@ def test_grasp_hold_needs_the_fingers_on_the_ball():
     mujoco.mj_step(model, data)
   assert 0.009 < data.qpos[2] < 0.02, data.qpos[2]                               # stalled on the ball
   assert bool(task.held(jnp.asarray(data.qpos)))
-  assert task.revision == 2
+  assert task.revision == 3
+
+
+def test_a_ball_outside_the_closed_finger_is_not_held():
+  """Revision 2 took "between the fingers" as the open gripper's band: a ball pushed along the
+  outside of a fully closed finger, where the finger was when open, counted as held."""
+  from envs.grasp import BALL_START
+  task = envs.parse_task("grasp-2")
+  tip_x = 2 * task.arm.link_length                       # arm straight along +x: palm frame = world
+  def qpos(finger, local):
+    ball = jnp.asarray([tip_x + local[0], local[1]]) - jnp.asarray(BALL_START)
+    return jnp.concatenate([jnp.zeros(2), jnp.array([finger]), ball])
+  assert not bool(task.held(qpos(0.03, (0.022, -0.021))))   # outside the closed finger
+  assert bool(task.held(qpos(0.01, (0.022, 0.005))))        # squeezed between the two
 
 
 def test_grasp_reward_charges_the_reach_to_the_ball_and_the_ball_to_the_goal():
