@@ -61,17 +61,23 @@ def measure_physics(task: str, backend: str, batch: int, steps: int) -> dict:
   wrapped = brax_wrappers.AutoResetWrapper(brax_wrappers.VmapWrapper(env))
 
   def full(keys, ctrl):
-    state = wrapped.reset(keys)
-    state = jax.lax.fori_loop(0, steps, lambda _, s: wrapped.step(s, ctrl), state)
-    return state.obs, state.reward
+    # Which worlds went non-finite at any step: auto-reset would hide one that diverged and was
+    # reset before the last step.
+    def step(_, carry):
+      state, bad = carry
+      state = wrapped.step(state, ctrl)
+      return state, bad | (state.metrics["nonfinite"] > 0) | ~jnp.isfinite(state.obs).all(-1)
+    state, bad = jax.lax.fori_loop(0, steps, step, (wrapped.reset(keys), jnp.zeros(batch, bool)))
+    return bad, state.reward
 
   try:
     c_raw, t_raw, (q, v) = _timed(raw, keys, ctrl)
-    c_env, t_env, (obs, rew) = _timed(full, keys, ctrl)
+    c_env, t_env, (env_bad, _) = _timed(full, keys, ctrl)
   finally:   # a matrix of 45 points per process: Warp's Data at B = 131072 is gigabytes
     env.physics.release()
-  nonfinite = int((~np.isfinite(np.asarray(q)).all(-1) | ~np.isfinite(np.asarray(v)).all(-1)).sum()
-                  + (~np.isfinite(np.asarray(obs)).all(-1)).sum())
+  # A world counts once, bad in the raw run (which never resets) or at any step of the env's.
+  raw_bad = ~np.isfinite(np.asarray(q)).all(-1) | ~np.isfinite(np.asarray(v)).all(-1)
+  nonfinite = int((raw_bad | np.asarray(env_bad)).sum())
   n = batch * steps
   return {"task": task, "backend": backend, "batch": batch, "steps": steps,
           "raw_steps_per_s": n / t_raw, "env_steps_per_s": n / t_env,
@@ -124,9 +130,12 @@ def measure_rollout(task: str, batch: int, steps: int) -> dict:
   t0 = time.perf_counter()
   states, _ = mj_rollout.rollout(model, datas, state0, control)
   seconds = time.perf_counter() - t0
+  # MuJoCo C resets a diverging world itself (finite states, a warning), so its warnings say too.
+  unstable = (mujoco.mjtWarning.mjWARN_BADQPOS, mujoco.mjtWarning.mjWARN_BADQVEL, mujoco.mjtWarning.mjWARN_BADQACC)
+  warned = any(d.warning[w].number > 0 for d in datas for w in unstable)
   return {"task": task, "backend": "mujoco.rollout", "batch": batch, "steps": steps,
           "threads": threads, "raw_steps_per_s": batch * steps / seconds,
-          "valid": bool(np.isfinite(states).all())}
+          "valid": bool(np.isfinite(states).all()) and not warned}
 
 
 def measure_training(family: str, backend: str, num_envs: int, updates: int, algo_names,

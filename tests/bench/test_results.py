@@ -41,7 +41,7 @@ def root(tmp_path):
 
 
 def test_runs_of_an_earlier_task_revision_are_left_out_and_listed(root, capsys):
-  """A Grasp run made before Grasp's revision 2 (another success test) is a different task: it
+  """A Grasp run made before Grasp's revisions (other success tests) is a different task: it
   is not ranked, and LEADERBOARD.md lists it with the reason."""
   new = fake_run("a2c", family="grasp")
   old = {k: v for k, v in new.items() if k != "task_revisions"}   # files from before revisions
@@ -50,7 +50,7 @@ def test_runs_of_an_earlier_task_revision_are_left_out_and_listed(root, capsys):
   left_out = []
   kept = [r["run_id"] for r in leaderboard.load_runs(root, left_out) if r["family"] == "grasp"]
   assert len(kept) == 1 and left_out == [
-      "`old_grasp.json`: made on grasp-2 revision 1 (now 2), grasp-3 revision 1 (now 2), grasp-4 revision 1 (now 2)"]
+      "`old_grasp.json`: made on grasp-2 revision 1 (now 3), grasp-3 revision 1 (now 3), grasp-4 revision 1 (now 3)"]
   assert main(["leaderboard", "--results", str(root)]) == 0
   assert "## Runs left out\n\n- `old_grasp.json`" in (root / "LEADERBOARD.md").read_text()
 
@@ -60,7 +60,7 @@ def test_a_revised_task_changes_the_run_id_and_only_then():
   cfg = algos.Config(seeds=1, episodes=5)
   reacher, grasp = (Job(cfg, ("a2c",), tuple(f"{f}-{n}" for n in (2, 3, 4)), "mjx") for f in ("reacher", "grasp"))
   assert reacher.task_revisions == {"reacher-2": 1, "reacher-3": 1, "reacher-4": 1}
-  assert grasp.task_revisions == {"grasp-2": 2, "grasp-3": 2, "grasp-4": 2}
+  assert grasp.task_revisions == {"grasp-2": 3, "grasp-3": 3, "grasp-4": 3}
   import hashlib   # the id of revision-1 tasks is what it was before revisions existed
   legacy = hashlib.sha1(json.dumps([cfg.to_dict(), reacher.tasks, 0, ("a2c",)], sort_keys=True).encode()).hexdigest()[:8]
   assert reacher.run_id.endswith(legacy)
@@ -387,3 +387,25 @@ def test_training_speed_of_algorithms_trained_together_at_several_seeds(tmp_path
   assert all(0 < r["in_episode_env_steps_per_s"] <= r["simulated_env_steps_per_s"] * (1 + 1e-9) for r in rows)
   table = "\n".join(leaderboard.speed_tables(leaderboard.load_speed(tmp_path)))
   assert "| reacher | a2c+mtac | 1 | 2 | no |" in table and "| reacher | a2c+mtac | 1 | 2 | yes |" in table
+
+
+def test_a_world_gone_non_finite_counts_once_and_invalidates_the_point(monkeypatch):
+  """Bad in the raw run and at every step of the env's (auto-reset restarts it NaN): one world."""
+  import jax.numpy as jnp
+  from bench import speed
+  cls = type(envs.parse_task("reacher-2"))
+  start = cls.initial_state
+  monkeypatch.setattr(cls, "initial_state", lambda self, key: (start(self, key)[0], jnp.full(self.n_links, jnp.nan)))
+  row = speed.measure_physics("reacher-2", "mujoco", batch=2, steps=3)
+  assert row["nonfinite_worlds"] == 2 and not row["valid"]
+
+
+def test_a_diverging_mujoco_c_baseline_is_not_valid(monkeypatch):
+  """MuJoCo C resets a diverging world itself, leaving finite states and a warning."""
+  from bench import speed
+  cls = type(envs.parse_task("reacher-2"))
+  mjcf = cls.mjcf
+  monkeypatch.setattr(cls, "mjcf", lambda self: re.sub(r'gear="[^"]*"', 'gear="1e12"', mjcf(self)))
+  assert not speed.measure_rollout("reacher-2", batch=4, steps=50)["valid"]
+  monkeypatch.setattr(cls, "mjcf", mjcf)
+  assert speed.measure_rollout("reacher-2", batch=4, steps=50)["valid"]
