@@ -74,9 +74,14 @@ def _tested(parts) -> tuple[str, str]:
   for label, terms, kind in parts:
     est, [(lo, hi), (_, hi_k)] = leaderboard.contrast_cis(terms, (0.05, 0.05 / len(parts)))
     floor = 0.0 if kind == "greater" else -kind[1]
-    state = "borne out" if lo > floor else "contradicted" if hi_k < floor else "within noise"
+    # One seed has no spread to bootstrap: its interval is a point, which would settle anything.
+    one_seed = min(len(np.asarray(x)) for _, x in terms) < 2
+    state = ("within noise" if one_seed else "borne out" if lo > floor
+             else "contradicted" if hi_k < floor else "within noise")
     states.append(state)
     margin = "" if kind == "greater" else f", margin {kind[1]:.2g}"
+    if one_seed:
+      margin += "; one seed: no interval"
     if hi < floor <= hi_k:   # against the claim at 95%, not at the level k comparisons need
       margin += f"; against it at 95% but not at the {1 - 0.05 / len(parts):.1%} that {len(parts)} comparisons need"
     measured.append(f"{label}: {est:+.2f} [{lo:+.2f}, {hi:+.2f}] ({state}{margin})")

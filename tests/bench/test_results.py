@@ -248,6 +248,8 @@ def test_claim_verdicts_follow_the_confidence_interval_of_each_difference():
   assert reproduction._tested([("x", [(1, apart), (-1, low)], "greater")])[1] == "holds"
   assert reproduction._tested([("x", [(1, low), (-1, apart)], "greater")])[1] == "does not hold"
   assert reproduction._tested([("x", [(1, noisy), (-1, [0.45] * 4)], "greater")])[1].startswith("not settled")
+  # One seed a side: a point, not an interval, and no verdict.
+  assert reproduction._tested([("x", [(1, [0.51]), (-1, [0.5])], "greater")])[1].startswith("not settled")
   # "no negative transfer": within the margin or better holds, worse beyond it does not, and a
   # CI that only spans 0 (too few or too noisy seeds) settles nothing.
   same = [0.5, 0.52, 0.48, 0.5]
