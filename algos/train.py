@@ -15,7 +15,8 @@ Each update, every task plays `num_envs` whole episodes from reset per algorithm
 (`num_envs = 1` is the paper's Algorithm 1), then every network takes one Adam step on its
 algorithm's loss. (Algorithm 1 steps task by task inside its loop over tasks; for the per-task
 networks, whose parameters are disjoint, that is the same step; a shared network, MT-AC's V0 or
-Distral's pi_0, takes one step on the sum of its tasks' terms instead of one per task.) Env steps are counted as transitions inside episodes (`steps`); an episode
+Distral's pi_0, takes one step on the sum of its tasks' terms instead of one per task.)
+Env steps are counted as transitions inside episodes (`steps`); an episode
 that succeeds early stops counting, while the batch's physics runs on to the step limit.
 """
 

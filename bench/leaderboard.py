@@ -191,8 +191,8 @@ def seed_curves(run: dict, task: str, key: str) -> np.ndarray:
   scores 0 success and is left out of the return (it has none); the table counts frozen seeds."""
   rows = []
   for seed, curve in enumerate(run["curves"][task][key]):
-    x = np.array([np.nan if v is None else v for v in curve], float)
-    if frozen_before_first_point(curve):
+    x = _points(curve)
+    if not np.isfinite(x).any():   # frozen_before_first_point
       if key == "success":
         rows.append(np.zeros_like(x))
       continue
@@ -207,7 +207,12 @@ def seed_curves(run: dict, task: str, key: str) -> np.ndarray:
 def frozen_before_first_point(curve: list) -> bool:
   """One seed's curve has no finite point: the NaN guard froze it before its first (a frozen
   seed's points are null from the update it froze at)."""
-  return not np.isfinite(np.array([np.nan if v is None else v for v in curve], float)).any()
+  return not np.isfinite(_points(curve)).any()
+
+
+def _points(curve: list) -> np.ndarray:
+  """One seed's stored curve as floats, its nulls (frozen points) as NaN."""
+  return np.array([np.nan if v is None else v for v in curve], float)
 
 
 def task_row(run: dict, task: str) -> dict:

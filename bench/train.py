@@ -317,7 +317,8 @@ def job_from_args(args, reduced: bool = False, **defaults) -> Job:
     names = algorithm_names(given, own, config)
   except ValueError as e:
     raise UsageError(str(e)) from None
-  unread = [k for k in own if not any(k in algos.ALGOS[algos.parse_variant(n)[0]].settings() for n in names)]
+  trained = {algos.parse_variant(n)[0] for n in names}
+  unread = [k for k in own if not trained & set(readers(k))]
   if unread:
     raise UsageError("; ".join(f"{k}, given for the job, is read by {', '.join(readers(k))} only, "
                                f"and --algo {args.algo} trains none of them" for k in unread))
