@@ -2,7 +2,7 @@
 
 Per family, task, algorithm and backend, over seeds: the final success rate and return (the mean
 over the last 10% of each seed's curve) with 95% bootstrap confidence intervals, the IQM of the
-final success, the episodes the seed-mean success curve needs to reach 50% and 90%, and the
+final success, the episodes after which the seed-mean success curve stays at 50% and 90%, and the
 area under that curve (mean success over the run). Then the speed tables. Reduced (--quick)
 runs get their own section and are never ranked with full runs. Same files, same bytes.
 """
@@ -70,30 +70,50 @@ def expanded_tail(n: int, alpha: float = 0.05) -> float:
 
 
 def contrast_ci(terms, seed: int = 0, alpha: float = 0.05) -> tuple[float, float, float]:
-  """(estimate, 1 - alpha CI) of sum(coef * mean(x)) over independent samples `terms` = [(coef, x)]
-  (`contrast_cis` at one level)."""
+  """(estimate, 1 - alpha CI) of sum(coef * mean(x)) over `terms` (`contrast_cis` at one level)."""
   est, [(lo, hi)] = contrast_cis(terms, (alpha,), seed)
   return est, lo, hi
 
 
 def contrast_cis(terms, alphas, seed: int = 0) -> tuple[float, list[tuple[float, float]]]:
-  """(estimate, a CI per level 1 - alpha) of sum(coef * mean(x)) over independent samples `terms`
-  = [(coef, x)], all read from one bootstrap: each sample is resampled on its own (different runs'
-  seeds are independent); each interval is the expanded percentile one at the smallest sample's
-  size (`expanded_tail`)."""
+  """(estimate, a CI per level 1 - alpha) of sum(coef * mean(x)) over `terms` = [(coef, x)] or
+  [(coef, x, ids)], all read from one bootstrap over seeds. Terms with equal `ids` (`seed_ids`:
+  the same seeds, in one order) are resampled together, seed by seed: a seed gives every
+  algorithm of a job, and every job of one --seed and seed count, the same random numbers
+  (algos/train.py), so their scores are paired and their correlation must stay in the
+  resamples (resampled apart, a positive one widens the interval and a negative one narrows it
+  below its level). A term without ids is resampled on its own. Each interval is the expanded
+  percentile one at the smallest sample's size (`expanded_tail`)."""
   rng = np.random.default_rng(seed)
-  est, boot = 0.0, np.zeros(BOOTSTRAP)
-  for coef, x in terms:
+  est, boot, draws = 0.0, np.zeros(BOOTSTRAP), {}
+  for coef, x, *ids in terms:
     x = np.asarray(x, float)
+    key = tuple(ids[0]) if ids and ids[0] is not None else object()   # object(): a draw of its own
+    if ids and ids[0] is not None and len(key) != len(x):
+      raise ValueError(f"a term of {len(x)} seeds was given {len(key)} seed ids")
+    if key not in draws:
+      draws[key] = rng.integers(0, len(x), (BOOTSTRAP, len(x)))
     est += coef * x.mean()
-    boot += coef * x[rng.integers(0, len(x), (BOOTSTRAP, len(x)))].mean(axis=1)
-  n = min(len(np.asarray(x)) for _, x in terms)
+    boot += coef * x[draws[key]].mean(axis=1)
+  n = min(len(np.asarray(t[1])) for t in terms)
   cis = []
   for alpha in alphas:
     tail = 100 * expanded_tail(n, alpha)
     lo, hi = np.percentile(boot, [tail, 100 - tail])
     cis.append((float(lo), float(hi)))
   return float(est), cis
+
+
+def term(coef: float, row: dict, score: str) -> tuple:
+  """One term of a contrast: `coef` times the seed-mean of a row's per-seed "success", "return" or
+  "auc", with its seeds' ids (so that paired scores are resampled together)."""
+  return coef, row[f"{score}_seeds"], row[f"{score}_ids"]
+
+
+def seed_ids(run: dict, seeds) -> tuple:
+  """Names for the given seed indices of a run that say which random numbers they drew: (the
+  job's --seed, its seed count, the index). Equal names, equal keys (algos/train.py `init`)."""
+  return tuple((run.get("seed", 0), run["config"].get("seeds"), int(i)) for i in seeds)
 
 
 def iqm(x: np.ndarray) -> float:
@@ -125,8 +145,12 @@ def area_under(curve: np.ndarray, episodes: np.ndarray) -> np.ndarray:
 
 
 def episodes_to(episodes: np.ndarray, mean_success: np.ndarray, level: float):
-  hit = np.flatnonzero(mean_success >= level)
-  return int(episodes[hit[0]]) if len(hit) else None
+  """The first episode from which the (smoothed) seed-mean success stays at or above `level` to
+  the end of the run; None if it ends below. Sustained, not the first crossing, which a smoothed
+  curve that merely touches the level (or a short run's barely smoothed one) would give."""
+  below = np.flatnonzero(np.asarray(mean_success) < level)
+  start = below[-1] + 1 if len(below) else 0
+  return int(episodes[start]) if start < len(episodes) else None
 
 
 PAPER_ALPHA = 0.5
@@ -221,12 +245,14 @@ def task_row(run: dict, task: str) -> dict:
   success, ret = seed_curves(run, task, "success"), seed_curves(run, task, "return")
   fs, fr = final(success), final(ret)
   mean_curve = smooth(success.mean(axis=0))
+  every = seed_ids(run, range(success.shape[0]))
+  with_return = seed_ids(run, [i for i, c in enumerate(run["curves"][task]["return"]) if not frozen_before_first_point(c)])
   return {
       "family": run.get("family") or "mixed", "task": task, "algo": algo_label(run), "backend": run["backend"],
       "alpha": run_alpha(run), "paper": is_paper_algorithm(run), "sweep": is_alpha_variant(run),
       "seeds": success.shape[0], "episodes": int(episodes[-1]),   # the success columns' seeds
       "success": float(fs.mean()), "success_ci": bootstrap_ci(fs), "success_iqm": iqm(fs),
-      "success_seeds": fs,
+      "success_seeds": fs, "success_ids": every, "auc_ids": every, "return_ids": with_return,
       # Per seed: mean success over the run (area under the success curve / episodes), how fast it learns.
       "auc_seeds": (auc := area_under(success, episodes)),
       "return": float(fr.mean()), "return_ci": bootstrap_ci(fr), "return_seeds": fr,
@@ -338,7 +364,7 @@ def _swaps(by_backend: dict[str, dict[str, dict]]) -> list[str]:
       pairs = [(x, y) for j, x in enumerate(common) for y in common[j + 1:]]
       settled, noisy = [], []
       for x, y in pairs:
-        d1, d2 = (contrast_ci([(1, by_backend[b][x]["success_seeds"]), (-1, by_backend[b][y]["success_seeds"])])
+        d1, d2 = (contrast_ci([term(1, by_backend[b][x], "success"), term(-1, by_backend[b][y], "success")])
                   for b in (b1, b2))
         if d1[0] * d2[0] < 0:   # opposite orders; a tie on either backend is no swap
           clear = all(d[1] > 0 or d[2] < 0 for d in (d1, d2))
@@ -459,8 +485,8 @@ def render(root: Path, runs: list[dict], left_out: list[str]) -> str:
   lines = ["# linkarm leaderboard", "",
            "Generated by `python -m bench leaderboard` from the files under `results/`; do not edit.",
            f"Final = mean of the last {FINAL_FRACTION:.0%} of each seed's curve; CIs are 95% "
-           "expanded percentile bootstraps over seeds (`contrast_ci`); IQM over seeds; 'episodes to 50%' reads the seed-mean "
-           "success curve smoothed over 5% of the run; AUC is the mean success over the run (unsmoothed, averaged over seeds); "
+           "expanded percentile bootstraps over seeds (`contrast_ci`); IQM over seeds; 'episodes to 50%' is the first episode from which the seed-mean "
+           "success curve, smoothed over 5% of the run, stays at 50% or more to the end ('-': it ends below); AUC is the mean success over the run (unsmoothed, averaged over seeds); "
            "episodes/update 1 is the paper's protocol (Algorithm 1).", "", "## Training (full budgets)", ""]
   lines += training_tables(full) if full else ["No full runs yet.", ""]
   sweep, ranking = alpha_tables(full), ranking_tables(full)

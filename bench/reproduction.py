@@ -22,25 +22,31 @@ EQUAL_SUCCESS_MARGIN = 0.05
 EQUAL_RETURN_FRACTION = 0.05
 
 
-def _faithfulness(run):
-  """Sort key: the run closest to the paper's protocol first (1 episode per update, the paper's
-  episode budget, then the most seeds and episodes)."""
+def _protocol(run) -> tuple:
+  """A run's protocol as a sort key, the paper's first: 1 episode per update, the family's episode
+  budget, then the most seeds and episodes. A claim compares runs of one protocol only (more
+  seeds narrow one side's interval, more episodes per update change what an episode buys)."""
   c = run["config"]
   family = envs.FAMILIES.get(run["family"])
   off_budget = family is not None and c.get("episodes", 0) != family.study_episodes
-  return (c.get("num_envs", 1), off_budget, -c.get("seeds", 0), -c.get("episodes", 0), run["run_id"])
+  return (c.get("num_envs", 1), off_budget, -c.get("seeds", 0), -c.get("episodes", 0))
 
 
-def _index(runs):
-  """{(backend, task, algo): (row, run)} over full runs; of several runs of one algorithm on one
-  backend, the one closest to the paper's protocol. MT-AC runs of the alpha sweep (alpha other
-  than the paper's 0.5) are not the paper's algorithm and are left out."""
-  paper = [r for r in runs if not r["reduced"] and leaderboard.is_paper_algorithm(r)]
+def _describe(protocol) -> str:
+  num_envs, off_budget, seeds, episodes = protocol
+  return f"{-seeds} seeds, {-episodes} episodes{' (not the paper budget)' if off_budget else ''}, {num_envs}/update"
+
+
+def _indexes(runs, backend) -> dict:
+  """{protocol: {(task, algo): (row, run)}} over one backend's full runs, the most faithful protocol
+  first (`_protocol`); of two runs of one algorithm and protocol, the later run id. MT-AC runs of
+  the alpha sweep (alpha other than the paper's 0.5) are not the paper's algorithm and are left out."""
+  paper = [r for r in runs if r["backend"] == backend and not r["reduced"] and leaderboard.is_paper_algorithm(r)]
   out = {}
-  for run in sorted(paper, key=_faithfulness, reverse=True):
+  for run in sorted(paper, key=lambda r: (_protocol(r), r["run_id"])):
     for task in run["tasks"]:
-      out[(run["backend"], task, run["algo"])] = (leaderboard.task_row(run, task), run)
-  return out
+      out.setdefault(_protocol(run), {})[(task, run["algo"])] = (leaderboard.task_row(run, task), run)
+  return dict(sorted(out.items()))
 
 
 def _curve(run, task):
@@ -75,7 +81,7 @@ def _tested(parts) -> tuple[str, str]:
     est, [(lo, hi), (_, hi_k)] = leaderboard.contrast_cis(terms, (0.05, 0.05 / len(parts)))
     floor = 0.0 if kind == "greater" else -kind[1]
     # One seed has no spread to bootstrap: its interval is a point, which would settle anything.
-    one_seed = min(len(np.asarray(x)) for _, x in terms) < 2
+    one_seed = min(len(np.asarray(t[1])) for t in terms) < 2
     state = ("within noise" if one_seed else "borne out" if lo > floor
              else "contradicted" if hi_k < floor else "within noise")
     states.append(state)
@@ -94,8 +100,10 @@ def _tested(parts) -> tuple[str, str]:
   return "; ".join(measured), verdict
 
 
-def claims(idx, backend):
-  get = lambda task, algo: idx.get((backend, task, algo))
+def claims(idx) -> list[tuple[str, str, str]]:
+  """(claim, measured, verdict) of every claim, from one protocol's runs `idx` ({(task, algo): (row, run)})."""
+  get = lambda task, algo: idx.get((task, algo))
+  term = lambda coef, v, score: leaderboard.term(coef, v[0], score)   # v: (row, run)
   out = []
   # 0. The paper's headline on Reacher (its Fig. 5 text): faster learning than every baseline.
   claim = ("Reacher: MT-AC learns faster than A2C, Distral_1col and Distral_2col on all three tasks "
@@ -104,7 +112,7 @@ def claims(idx, backend):
   runs = {n: [get(f"reacher-{n}", x) for x in ("mtac",) + base] for n in (2, 3, 4)}
   if all(all(v) for v in runs.values()):
     measured, verdict = _tested([
-        (f"reacher-{n} MT-AC minus {name}", [(1, v[0][0]["auc_seeds"]), (-1, v[k][0]["auc_seeds"])], "greater")
+        (f"reacher-{n} MT-AC minus {name}", [term(1, v[0], "auc"), term(-1, v[k], "auc")], "greater")
         for n, v in runs.items() for k, name in enumerate(("A2C", "Distral_1col", "Distral_2col"), 1)])
     out.append((claim, measured, verdict))
   else:
@@ -116,12 +124,12 @@ def claims(idx, backend):
   if all((m, d2, a, d1)):
     ep, d2s = _curve(d2[1], "reacher-2")
     level = float(d2s[np.searchsorted(ep, min(2000, ep[-1]))]) if len(ep) else np.nan
-    em, ms = _curve(m[1], "reacher-2")
-    hit = em[np.flatnonzero(ms >= level)]
-    reached = int(hit[0]) if len(hit) else None
-    ok = reached is not None and reached <= 1000 and a[0]["success"] < OPTIMUM and d1[0]["success"] < OPTIMUM
-    when = f"first reaches it at {reached} episodes" if reached is not None else "never reaches it"
-    out.append((claim, f"Distral_2col's success at 2000 episodes: {level:.2f}; MT-AC {when}; final success A2C {_fmt(a[0])}, "
+    reached = leaderboard.episodes_to(*_curve(m[1], "reacher-2"), level)   # sustained, as in LEADERBOARD.md
+    learned = level >= SUCCESS_FLOOR   # else "the success rate Distral_2col reaches" is nothing to reach
+    ok = learned and reached is not None and reached <= 1000 and a[0]["success"] < OPTIMUM and d1[0]["success"] < OPTIMUM
+    when = f"holds it from {reached} episodes on" if reached is not None else "does not hold it to the end"
+    note = "" if learned else f" (below {SUCCESS_FLOOR:.0%}: Distral_2col has not learned by then, which the claim takes it to have)"
+    out.append((claim, f"Distral_2col's success at 2000 episodes: {level:.2f}{note}; MT-AC {when}; final success A2C {_fmt(a[0])}, "
                 f"Distral_1col {_fmt(d1[0])} (optimum taken as >= {OPTIMUM:.0%})", _verdict(ok)))
   else:
     out.append((claim, "not measured", "-"))
@@ -129,12 +137,12 @@ def claims(idx, backend):
   claim = "Reacher: A2C's success rate falls from 2 to 4 links; MT-AC's lead over A2C grows with the link count"
   rows = {n: (get(f"reacher-{n}", "a2c"), get(f"reacher-{n}", "mtac")) for n in (2, 3, 4)}
   if all(a and m for a, m in rows.values()):
-    s = {(n, k): rows[n][k][0]["success_seeds"] for n in (2, 3, 4) for k in (0, 1)}   # k: 0 A2C, 1 MT-AC
+    s = {(n, k): rows[n][k] for n in (2, 3, 4) for k in (0, 1)}   # k: 0 A2C, 1 MT-AC
     lead = [rows[n][1][0]["success"] - rows[n][0][0]["success"] for n in (2, 3, 4)]
     measured, verdict = _tested([
-        ("A2C 2 links minus 4 links", [(1, s[2, 0]), (-1, s[4, 0])], "greater"),
+        ("A2C 2 links minus 4 links", [term(1, s[2, 0], "success"), term(-1, s[4, 0], "success")], "greater"),
         ("(MT-AC - A2C) at 4 links minus at 2 links",
-         [(1, s[4, 1]), (-1, s[4, 0]), (-1, s[2, 1]), (1, s[2, 0])], "greater")])
+         [term(c, s[n, k], "success") for c, n, k in ((1, 4, 1), (-1, 4, 0), (-1, 2, 1), (1, 2, 0))], "greater")])
     out.append((claim, "A2C final success (2/3/4 links): " + " / ".join(_fmt(rows[n][0][0]) for n in (2, 3, 4))
                 + "; MT-AC minus A2C: " + " / ".join(f"{x:+.2f}" for x in lead) + "; " + measured, verdict))
   else:
@@ -144,7 +152,7 @@ def claims(idx, backend):
   trip = {n: [get(f"reacher-{n}", x) for x in ("a2c", "distral-1col", "distral-2col")] for n in (2, 3, 4)}
   if all(all(v) for v in trip.values()):
     measured, verdict = _tested([
-        (f"reacher-{n} A2C minus {name}", [(1, v[0][0]["success_seeds"]), (-1, v[k][0]["success_seeds"])], "greater")
+        (f"reacher-{n} A2C minus {name}", [term(1, v[0], "success"), term(-1, v[k], "success")], "greater")
         for n, v in trip.items() for k, name in ((1, "1col"), (2, "2col"))])
     out.append((claim, "; ".join(f"reacher-{n}: A2C {_fmt(v[0][0])}, 1col {_fmt(v[1][0])}, 2col {_fmt(v[2][0])}"
                                  for n, v in trip.items()) + "; " + measured, verdict))
@@ -163,17 +171,17 @@ def claims(idx, backend):
   g = {n: [get(f"grasp-{n}", x) for x in ("a2c", "mtac", "distral-1col", "distral-2col")] for n in (2, 3, 4)}
   if all(all(v) for v in g.values()):
     rows = [r for v in g.values() for r, _ in v]
-    score = "success_seeds" if max(r["success"] for r in rows) >= SUCCESS_FLOOR else "return_seeds"
-    s = lambda n, k: g[n][k][0][score]   # k: 0 A2C, 1 MT-AC, 2 Distral_1col, 3 Distral_2col
-    fmt = _fmt if score == "success_seeds" else _fmt_return
-    margin = lambda n: (EQUAL_SUCCESS_MARGIN if score == "success_seeds" else
-                        EQUAL_RETURN_FRACTION * abs(float(np.mean(s(n, 0)))))
+    score = "success" if max(r["success"] for r in rows) >= SUCCESS_FLOOR else "return"
+    s = lambda c, n, k: term(c, g[n][k], score)   # k: 0 A2C, 1 MT-AC, 2 Distral_1col, 3 Distral_2col
+    fmt = _fmt if score == "success" else _fmt_return
+    margin = lambda n: (EQUAL_SUCCESS_MARGIN if score == "success" else
+                        EQUAL_RETURN_FRACTION * abs(g[n][0][0]["return"]))
     measured, verdict = _tested(
-        [(f"grasp-{n} MT-AC minus A2C", [(1, s(n, 1)), (-1, s(n, 0))], ("not_worse", margin(n))) for n in (2, 3)]
-        + [("grasp-4 MT-AC minus A2C", [(1, s(4, 1)), (-1, s(4, 0))], "greater")]
-        + [(f"grasp-{n} A2C minus {name}", [(1, s(n, 0)), (-1, s(n, k))], "greater")
+        [(f"grasp-{n} MT-AC minus A2C", [s(1, n, 1), s(-1, n, 0)], ("not_worse", margin(n))) for n in (2, 3)]
+        + [("grasp-4 MT-AC minus A2C", [s(1, 4, 1), s(-1, 4, 0)], "greater")]
+        + [(f"grasp-{n} A2C minus {name}", [s(1, n, 0), s(-1, n, k)], "greater")
            for n in (2, 3, 4) for k, name in ((2, "1col"), (3, "2col"))])
-    basis = ("final success" if score == "success_seeds" else
+    basis = ("final success" if score == "success" else
              f"final return, since no algorithm's final success reaches {SUCCESS_FLOOR:.0%} on any Grasp task")
     out.append((claim, f"({basis}) " + "; ".join(
         f"grasp-{n}: A2C {fmt(v[0][0])}, MT-AC {fmt(v[1][0])}, 1col {fmt(v[2][0])}, 2col {fmt(v[3][0])}"
@@ -216,21 +224,23 @@ DEVIATIONS = (
 )
 
 
-def control(runs, idx, backend) -> list[str]:
+def control(runs, indexes, backend) -> list[str]:
   """A2C against MT-AC at alpha = 0, whose agents get exactly A2C's gradients (tested): the same
-  algorithm twice, so their gap shows how far two runs differ by chance at this seed count."""
+  algorithm twice, so their gap shows how far two runs differ by chance at this seed count. Each
+  twin is set against the A2C run of its own protocol (a cell says when their seeds differ)."""
   twins = [r for r in runs if r["backend"] == backend and r["algo"] == "mtac" and not r["reduced"]
            and leaderboard.run_alpha(r) == 0.0]
   lines = []
-  for twin in twins:
+  for twin in sorted(twins, key=lambda r: (_protocol(r), r["run_id"])):
+    idx = indexes.get(_protocol(twin), {})
     cells = []
     for task in twin["tasks"]:
-      a2c = idx.get((backend, task, "a2c"))
-      same_protocol = all(a2c and a2c[1]["config"].get(k, 1) == twin["config"].get(k, 1) for k in ("num_envs", "seeds"))
-      if same_protocol:
+      a2c = idx.get((task, "a2c"))
+      if a2c:
         row = leaderboard.task_row(twin, task)
+        paired = a2c[0]["success_ids"] == row["success_ids"]
         cells.append(f"{task}: A2C ({a2c[0]['seeds']} seeds) {_fmt(a2c[0])}, MT-AC alpha 0 ({row['seeds']} seeds) "
-                     f"{_fmt(row)}")
+                     f"{_fmt(row)}{'' if paired else ' (different seeds)'}")
     if cells:
       lines += ["", "Control, the same algorithm run twice (A2C; MT-AC at alpha 0, whose actors get exactly "
                 "A2C's gradients): " + "; ".join(cells) + ". A gap between these is chance alone, the "
@@ -239,27 +249,32 @@ def control(runs, idx, backend) -> list[str]:
 
 
 def render(runs) -> str:
-  idx = _index(runs)
   lines = ["# Reproduction report", "",
            "Generated by `python -m bench leaderboard` from the full runs under `results/runs/`; do not edit.",
            "Success rates are final success (mean of the last 10% of each seed's curve) with 95% bootstrap "
            "CIs over seeds (expanded percentile intervals, which keep 95% coverage at 5 seeds where the plain "
-           "percentile interval covers about 85%). A claim made of k comparisons holds when the 95% CI of every "
+           "percentile interval covers about 85%; the scores of one seed across algorithms are resampled "
+           "together, since they drew the same random numbers). A claim made of k comparisons holds when the 95% CI of every "
            "difference it states lies on its side of 0 (for \"about equal\", above minus a stated margin), "
            "does not hold when one difference's (1 - 0.05/k) CI (Bonferroni) lies wholly on the other side, "
-           "and is not settled otherwise; claims "
-           "about levels compare means. Where the protocol differs from the paper's (episodes "
-           "per update, seeds, the CPU), the row's runs say so in LEADERBOARD.md.", "",
+           "and is not settled otherwise; claims about levels compare means. Each claim is judged on runs of "
+           "one protocol (episodes per update, episode budget, seeds), the most faithful to the paper's that "
+           "has every run it needs; the protocol column names it.", "",
            "## Deviations from the paper", ""] + [f"- {d}" for d in DEVIATIONS] + [""]
-  backends = sorted({k[0] for k in idx})
+  backends = sorted({r["backend"] for r in runs if not r["reduced"] and leaderboard.is_paper_algorithm(r)})
   if not backends:
     lines += ["No full runs yet: every claim is unmeasured.", ""]
   for backend in backends:
-    details = sorted({f"{r['seeds']} seeds, {r['per_update']} episodes/update, {r['device']}"
-                      for (b, _, _), (r, _) in idx.items() if b == backend})
-    lines += [f"## Backend `{backend}` ({'; '.join(details)})", "", "| claim | measured | verdict |", "|---|---|---|"]
-    lines += [f"| {c} | {m} | {v} |" for c, m, v in claims(idx, backend)]
-    lines += control(runs, idx, backend)
+    indexes = _indexes(runs, backend)
+    devices = sorted({run["device"] for idx in indexes.values() for _, run in idx.values()})
+    lines += [f"## Backend `{backend}` ({', '.join(devices)})", "",
+              "| claim | measured | verdict | protocol |", "|---|---|---|---|"]
+    judged = [claims(idx) for idx in indexes.values()]
+    for i, (claim, *_rest) in enumerate(judged[0]):
+      measured = [(p, j[i]) for p, j in zip(indexes, judged) if j[i][1] != "not measured"]
+      (protocol, (_, m, v)) = measured[0] if measured else (None, judged[0][i])
+      lines.append(f"| {claim} | {m} | {v} | {_describe(protocol) if protocol else '-'} |")
+    lines += control(runs, indexes, backend)
     lines.append("")
   full = [r for r in leaderboard.rows_from(runs) if not r["reduced"]]
   sweep, ranking = leaderboard.alpha_tables(full), leaderboard.ranking_tables(full)

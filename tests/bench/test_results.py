@@ -282,7 +282,8 @@ def test_bootstrap_ci_keeps_its_coverage_at_five_seeds():
 
 
 def test_a_tie_on_one_backend_is_no_swap():
-  both = lambda a, b: {"a2c": {"success_seeds": [a] * 3}, "mtac": {"success_seeds": [b] * 3}}
+  both = lambda a, b: {"a2c": {"success_seeds": [a] * 3, "success_ids": None},
+                       "mtac": {"success_seeds": [b] * 3, "success_ids": None}}
   line, = leaderboard._swaps({"mjx": both(0.0, 0.0), "mujoco": both(0.1, 0.0)})
   assert "same order" in line
   line, = leaderboard._swaps({"mjx": both(0.2, 0.0), "mujoco": both(0.0, 0.1)})
@@ -295,9 +296,9 @@ def test_report_judges_the_reacher_headline_from_all_four_algorithms(tmp_path):
   assert main(["leaderboard", "--results", str(tmp_path)]) == 0
   report = (tmp_path / "REPRODUCTION.md").read_text()
   [line] = [l for l in report.splitlines() if l.startswith("| Reacher: MT-AC learns faster")]
-  assert line.endswith("| holds |") and line.count("(borne out)") == 9, line
+  assert "| holds |" in line and line.count("(borne out)") == 9, line
   [line] = [l for l in report.splitlines() if l.startswith("| Reacher: Distral_1col and Distral_2col do worse")]
-  assert line.endswith("| holds |"), line
+  assert "| holds |" in line, line
 
 
 def test_plots_draw_the_most_seeded_of_otherwise_equal_runs():
@@ -334,7 +335,54 @@ def test_report_prefers_the_paper_budget_over_more_seeds():
   paper = {**fake_run("a2c", seeds=5), "run_id": "a2c_paper", "config": {"seeds": 5, "episodes": 3000}}
   short = {**fake_run("a2c", seeds=20), "run_id": "a2c_short", "config": {"seeds": 20, "episodes": 500}}
   for runs in ([paper, short], [short, paper]):
-    assert reproduction._index(runs)[("mjx", "reacher-2", "a2c")][1]["run_id"] == "a2c_paper"
+    first = next(iter(reproduction._indexes(runs, "mjx").values()))
+    assert first[("reacher-2", "a2c")][1]["run_id"] == "a2c_paper"
+
+
+def test_a_claim_compares_runs_of_one_protocol():
+  """MT-AC at 5 seeds is set against A2C at 5 seeds, not against a 20-seed A2C run beside it (whose
+  narrower interval and other seeds would make an unequal comparison)."""
+  runs = [{**fake_run("a2c", seeds=20, level=0.1, family="insert"), "run_id": "a2c_20", "config": {"seeds": 20, "episodes": 5000}},
+          {**fake_run("a2c", seeds=5, level=0.6, family="insert"), "run_id": "a2c_5", "config": {"seeds": 5, "episodes": 5000}},
+          {**fake_run("mtac", seeds=5, level=0.95, family="insert"), "run_id": "mtac_5", "config": {"seeds": 5, "episodes": 5000}}]
+  from bench import reproduction
+  [line] = [l for l in reproduction.render(runs).splitlines() if l.startswith("| Insert-4:")]
+  assert "A2C 0.6" in line and "| holds | 5 seeds, 5000 episodes, 1/update |" in line, line
+
+
+def test_paired_seeds_are_resampled_together():
+  """Two algorithms' scores of one seed drew the same random numbers: resampled apart, a difference
+  that is the same at every seed gets a wide interval; resampled by seed, a point. Terms of other
+  seeds (no ids, or other ids) are resampled on their own."""
+  rng = np.random.default_rng(0)
+  x = rng.uniform(0, 1, 8)
+  ids = leaderboard.seed_ids({"seed": 0, "config": {"seeds": 8}}, range(8))
+  assert leaderboard.contrast_ci([(1, x + 0.1, ids), (-1, x, ids)]) == pytest.approx((0.1, 0.1, 0.1))
+  _, lo, hi = leaderboard.contrast_ci([(1, x + 0.1), (-1, x)])
+  assert lo < 0 < hi
+  other = leaderboard.seed_ids({"seed": 1, "config": {"seeds": 8}}, range(8))
+  assert leaderboard.contrast_ci([(1, x + 0.1, ids), (-1, x, other)])[1:] == pytest.approx((lo, hi))
+  with pytest.raises(ValueError, match="8 seeds was given 7 seed ids"):
+    leaderboard.contrast_ci([(1, x, ids[:7])])
+
+
+def test_episodes_to_a_level_reads_where_the_curve_stays_not_where_it_first_touches():
+  episodes = np.array([10, 20, 30, 40, 50])
+  assert leaderboard.episodes_to(episodes, np.array([0.1, 0.95, 0.2, 0.92, 0.96]), 0.9) == 40
+  assert leaderboard.episodes_to(episodes, np.array([0.1, 0.95, 0.97, 0.99, 0.5]), 0.9) is None
+  assert leaderboard.episodes_to(episodes, np.full(5, 0.95), 0.9) == 10
+
+
+def test_reacher_2_speed_claim_needs_distral_2col_to_have_learned():
+  """Distral_2col at about 0 success by 2000 episodes: MT-AC 'reaching' that at once is no evidence
+  of the paper's four-fold speed, and the claim does not hold."""
+  from bench import reproduction
+  runs = [{**fake_run(algo, level=level, points=200), "config": {"seeds": 4, "episodes": 3000}}
+          for algo, level in (("mtac", 0.5), ("a2c", 0.3), ("distral-1col", 0.3), ("distral-2col", 0.0))]
+  for r in runs:
+    r["curves"] = {t: {**c, "episodes": list(range(15, 3001, 15))} for t, c in r["curves"].items()}
+  [line] = [l for l in reproduction.render(runs).splitlines() if l.startswith("| Reacher-2:")]
+  assert "Distral_2col has not learned by then" in line and "| does not hold |" in line, line
 
 
 def test_grasp_claim_is_judged_on_return_when_no_algorithm_succeeds(tmp_path):
@@ -347,7 +395,7 @@ def test_grasp_claim_is_judged_on_return_when_no_algorithm_succeeds(tmp_path):
   [line] = [l for l in (tmp_path / "REPRODUCTION.md").read_text().splitlines() if l.startswith("| Grasp:")]
   assert "(final return, since no algorithm's final success reaches 10% on any Grasp task)" in line
   assert re.search(r"grasp-4 MT-AC minus A2C: \+[12]\d\.\d\d \[.*?\] \(borne out\)", line), line   # about +20
-  assert line.endswith("| holds |"), line
+  assert "| holds |" in line, line
 
 
 def test_speed_plots_leave_out_quick_points(tmp_path):
