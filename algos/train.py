@@ -61,12 +61,21 @@ class Trainer:
   # (0.170 against 0.167 s per update, the four algorithms at 20 seeds on Reacher; `bench speed
   # --train --fuse-tasks off,on`): the update's sequential steps are not what bounds it there.
   fuse_tasks: bool = False
+  # Step the tasks of one episode length as one physics world (envs/world.py: their arms attached
+  # side by side in one model), so that one backend step advances them all: on a GPU a step at
+  # these small batches costs its chain of kernels, whatever it holds. Implies one scan per episode
+  # length. The same physics, to the bit on MuJoCo C; on the other backends contact tasks differ
+  # at the constraint solver's tolerance (its iterations stop for all tasks together), which a
+  # long run amplifies as any change of float order does: runs record it (bench/train.py).
+  share_world: bool = False
 
   def __post_init__(self):
     if not self.algo_names or not self.task_names:
       raise ValueError("a trainer needs at least one algorithm and one task")
     set_ = lambda k, v: object.__setattr__(self, k, v)
     set_("envs", tuple(envs.make(t, backend=self.backend) for t in self.task_names))
+    set_("worlds", {tasks: envs.make_world(tuple(self.task_names[i] for i in tasks), self.backend)
+                    for tasks in self._groups() if self.share_world and len(tasks) > 1})
     specs = [e.task for e in self.envs]
     set_("algos", tuple(algos.make(a, self.config, specs) for a in self.algo_names))
     set_("optimizer", optax.adam(self.config.learning_rate))
@@ -91,28 +100,46 @@ class Trainer:
     return state
 
   # --- one update --------------------------------------------------------------------------------
+  def _groups(self) -> list[tuple[int, ...]]:
+    """The tasks stepped in one scan: one each, or those of one episode length together."""
+    groups = {}
+    for i, env in enumerate(self.envs):
+      groups.setdefault(env.task.episode_length if self.fuse_tasks or self.share_world else i, []).append(i)
+    return [tuple(g) for g in groups.values()]
+
   def _rollouts(self, params, task_keys) -> list[tuple[tuple[Batch, ...], tuple[dict, ...]]]:
     """Per task, num_envs episodes for every algorithm: (batches, logs), one of each per algorithm.
 
     With `fuse_tasks`, tasks of one episode length (a family's) share one `lax.scan` whose every
     step steps all of them: on a GPU an update's time goes with the number of sequential steps
-    (kernel launches and loop latency) more than with the worlds a step holds. Either way each
-    task draws the same keys, so the results are the same."""
+    (kernel launches and loop latency) more than with the worlds a step holds. With `share_world`
+    that scan steps them as one physics world. Either way each task draws the same keys."""
     out = [None] * len(self.envs)
-    groups = {}
-    for i, env in enumerate(self.envs):
-      groups.setdefault(env.task.episode_length if self.fuse_tasks else i, []).append(i)
-    for tasks in groups.values():
+    for tasks in self._groups():
       length = self.envs[tasks[0]].task.episode_length
       k_reset, k_act = zip(*(jax.random.split(task_keys[i]) for i in tasks))
-      start = tuple(self._reset(i, k) for i, k in zip(tasks, k_reset))
+      world = self.worlds.get(tasks)
+      if world is None:
+        start = tuple(self._reset(i, k) for i, k in zip(tasks, k_reset))
 
-      def step(carry, keys, tasks=tasks):
-        stepped = [self._step(params, i, c, keys[j]) for j, (i, c) in enumerate(zip(tasks, carry))]
-        return tuple(c for c, _ in stepped), tuple(o for _, o in stepped)
+        def step(carry, keys, tasks=tasks):
+          stepped = [self._step(params, i, c, keys[j]) for j, (i, c) in enumerate(zip(tasks, carry))]
+          return tuple(c for c, _ in stepped), tuple(o for _, o in stepped)
+      else:
+        A, E = len(self.algos), self.config.num_envs
+        joint, states = jax.vmap(world.reset)(tuple(jnp.tile(jax.random.split(k, E), A) for k in k_reset))
+        start = (joint, tuple((s, jnp.ones(A * E)) for s in states))
+
+        def step(carry, keys, tasks=tasks, world=world):
+          joint, carries = carry
+          actions = tuple(self._act(params, i, c[0], keys[j]) for j, (i, c) in enumerate(zip(tasks, carries)))
+          joint, states = jax.vmap(world.step)(joint, tuple(c[0] for c in carries), actions)
+          stepped = [self._record(c, a, s) for c, a, s in zip(carries, actions, states)]
+          return (joint, tuple(c for c, _ in stepped)), tuple(o for _, o in stepped)
 
       keys = jnp.stack([jax.random.split(k, length) for k in k_act], axis=1)   # [steps, tasks]
       last, traj = jax.lax.scan(step, start, keys)
+      last = last if world is None else last[1]
       for j, i in enumerate(tasks):
         out[i] = self._batches(traj[j], last[j][0].obs)
     return out
@@ -123,19 +150,26 @@ class Trainer:
     A, E = len(self.algos), self.config.num_envs
     return jax.vmap(self.envs[i].reset)(jnp.tile(jax.random.split(key, E), A)), jnp.ones(A * E)
 
-  def _step(self, params, i: int, carry, key):
-    """One step of task i's A * E worlds, each algorithm acting on its own slice (the same noise)."""
-    env, A, E = self.envs[i], len(self.algos), self.config.num_envs
-    state, alive = carry
+  def _act(self, params, i: int, state, key):
+    """Task i's A * E actions, each algorithm acting on its own slice (the same noise)."""
+    A, E = len(self.algos), self.config.num_envs
     obs = state.obs.reshape(A, E, -1)
-    action = jnp.concatenate([nets.sample(key, *algo.policy(params[a], i, obs[a]))
-                              for a, algo in enumerate(self.algos)])
-    nxt = jax.vmap(env.step)(state, action)
+    return jnp.concatenate([nets.sample(key, *algo.policy(params[a], i, obs[a]))
+                            for a, algo in enumerate(self.algos)])
+
+  def _record(self, carry, action, nxt):
+    """The carry after a step to `nxt`, and what the batch keeps of it."""
+    state, alive = carry
     # Non-finite physics, or a non-finite action (MuJoCo C would quietly reset on it).
     nonfinite = jnp.maximum(nxt.metrics["nonfinite"], (~jnp.isfinite(action).all(-1)).astype(jnp.float32))
     out = (state.obs, action, nxt.reward, nxt.done * (1 - nxt.info["truncation"]), alive,
            nxt.metrics["success"], nonfinite)
     return (nxt, alive * (1 - nxt.done)), out
+
+  def _step(self, params, i: int, carry, key):
+    """One step of task i's A * E worlds."""
+    action = self._act(params, i, carry[0], key)
+    return self._record(carry, action, jax.vmap(self.envs[i].step)(carry[0], action))
 
   def _batches(self, traj, last_obs) -> tuple[tuple[Batch, ...], tuple[dict, ...]]:
     """A task's trajectory [steps, A * E, ...] as one Batch and one log per algorithm."""

@@ -139,16 +139,17 @@ def measure_rollout(task: str, batch: int, steps: int) -> dict:
 
 
 def measure_training(family: str, backend: str, num_envs: int, updates: int, algo_names,
-                     seeds: int = 1, together: bool = False, fuse_tasks: bool = False) -> list[dict]:
+                     seeds: int = 1, together: bool = False, fuse_tasks: bool = False,
+                     share_world: bool = False) -> list[dict]:
   """Whole training updates (rollout, losses, Adam) per algorithm, or of the listed algorithms as
   one program (`together`, as `bench train --algo a,b` and the study run them), at `seeds` seeds;
-  `fuse_tasks` as algos.train.Trainer's."""
+  `fuse_tasks` and `share_world` as algos.train.Trainer's."""
   from algos.train import Trainer
   tasks = envs.family_tasks(family)
   rows = []
   for names in ([tuple(algo_names)] if together else [(n,) for n in algo_names]):
     cfg = algos.Config(seeds=seeds, num_envs=num_envs, episodes=num_envs * updates, chunk=updates)
-    trainer = Trainer(cfg, names, tasks, backend, fuse_tasks=fuse_tasks)
+    trainer = Trainer(cfg, names, tasks, backend, fuse_tasks=fuse_tasks, share_world=share_world)
     state = trainer.init(jax.random.key(0))
     t0 = time.perf_counter()
     state, _ = jax.block_until_ready(trainer.run_chunk(state))
@@ -161,14 +162,14 @@ def measure_training(family: str, backend: str, num_envs: int, updates: int, alg
     in_episode = float(sum(np.asarray(t["steps"]).sum() for log in logs for t in log["tasks"]))
     name = "+".join(names)
     rows.append({"family": family, "algo": name, "backend": backend, "num_envs": num_envs, "seeds": seeds,
-                 "fuse_tasks": trainer.fuse_tasks, "updates": updates, "compile_and_first_chunk_s": round(t1 - t0, 2),
+                 "fuse_tasks": trainer.fuse_tasks, "share_world": trainer.share_world, "updates": updates, "compile_and_first_chunk_s": round(t1 - t0, 2),
                  "simulated_env_steps_per_s": simulated / seconds,
                  "in_episode_env_steps_per_s": in_episode / seconds,
                  # What bounds the paper's protocol (one episode per update): updates are sequential.
                  "seconds_per_update": seconds / updates,
                  "valid": bool(np.asarray(state.failure).sum() == 0)})
     print(f"train {name:>13} {family:<8} {backend:<12} E={num_envs:<7} seeds={seeds:<4} "
-          f"{'fused ' if trainer.fuse_tasks else ''}"
+          f"{'one world ' if trainer.share_world else 'fused ' if trainer.fuse_tasks else ''}"
           f"{rows[-1]['simulated_env_steps_per_s']:.3g} env-steps/s (simulated), "
           f"{rows[-1]['seconds_per_update']:.3g} s per update", flush=True)
   return rows
@@ -190,8 +191,9 @@ def add_parser(sub):
   p.add_argument("--together", action="store_true",
                  help="with --train: the listed algorithms as one program, as the study trains them")
   p.add_argument("--fuse-tasks", default="off",
-                 help="with --train: comma list of off, on: a family's tasks stepped one after another "
-                      "or in one scan (algos/train.py Trainer.fuse_tasks)")
+                 help="with --train: comma list of off, on, world: a family's tasks stepped one after "
+                      "another, in one scan, or as one physics world (algos/train.py Trainer.fuse_tasks, "
+                      "share_world)")
   p.add_argument("--out", default=str(results.ROOT / "speed"))
   p.add_argument("--resume", action="store_true",
                  help="skip the points the backend's file already holds from this device and these versions")
@@ -216,7 +218,7 @@ def main(args: argparse.Namespace) -> None:
       for family in parse_list(args.families, tuple(envs.FAMILIES), "family"):
         for b in batches:
           for fuse in fuse_choices:
-            rows += measure_training(family, backend, b, args.updates, algo_names, args.seeds, args.together, FUSE[fuse])
+            rows += measure_training(family, backend, b, args.updates, algo_names, args.seeds, args.together, **FUSE[fuse])
           path = write_merged(out / f"train_{backend}.json", rows, complete=False, mode="train")
       print(f"wrote {write_merged(path, rows, complete=True, mode='train')}")
     return
@@ -249,8 +251,8 @@ def main(args: argparse.Namespace) -> None:
 # What one measured point is, per mode: a later call re-measuring it replaces it.
 _POINT = {"physics": lambda r: (envs.TASKS.index(r["task"]), r["batch"]),
           "train": lambda r: (tuple(envs.FAMILIES).index(r["family"]), r["algo"], r["num_envs"], r.get("seeds", 1),
-                              r.get("fuse_tasks", False))}
-FUSE = {"off": False, "on": True}
+                              r.get("fuse_tasks", False), r.get("share_world", False))}
+FUSE = {"off": {}, "on": {"fuse_tasks": True}, "world": {"share_world": True}}
 
 
 def write_merged(path: Path, rows: list[dict], complete: bool, mode: str = "physics") -> Path:

@@ -38,6 +38,7 @@ class Job:
   seed: int = 0
   reduced: bool = False    # a --quick run: says so in its results
   devices: int = 1         # local devices the seeds are split over (same curves for any count)
+  share_world: bool = False   # a family's tasks stepped as one physics world (algos/train.py)
 
   @property
   def task_revisions(self) -> dict[str, int]:
@@ -51,12 +52,15 @@ class Job:
     the tasks' revisions above 1 (so that a run of a revised task neither resumes nor counts as
     finished from one of the old task; runs of revision-1 tasks keep their ids). Runs from before
     the per-algorithm configs hashed every algorithm's hyperparameters with the common ones, so
-    their ids differ from a re-run's: such a re-run starts afresh rather than resuming them."""
+    their ids differ from a re-run's: such a re-run starts afresh rather than resuming them. A run
+    in one shared world (share_world) hashes that too: its contact physics differs at the solver's
+    tolerance, so it neither resumes nor completes a run of separate worlds."""
     families = {t.rsplit("-", 1)[0] for t in self.tasks}
     what = families.pop() if len(families) == 1 and len(self.tasks) == 3 else "+".join(self.tasks)
     revised = {t: r for t, r in self.task_revisions.items() if r != 1}
     digest = hashlib.sha1(json.dumps([self.config.to_dict(), self.tasks, self.seed, self.algos]
-                                     + ([revised] if revised else []),
+                                     + ([revised] if revised else [])
+                                     + (["share_world"] if self.share_world else []),
                                      sort_keys=True).encode()).hexdigest()[:8]
     return f"{what}_{self.backend}_{'quick' if self.reduced else 'full'}_{digest}"
 
@@ -73,7 +77,8 @@ def train(job: Job, out_dir: Path = results.ROOT / "runs", checkpoint_dir: Path 
   # is cut from the logs.
   n_chunks = -(-cfg.updates // cfg.chunk)
   chunk = -(-cfg.updates // n_chunks)
-  trainer = Trainer(dataclasses.replace(cfg, chunk=chunk), job.algos, job.tasks, job.backend, job.devices)
+  trainer = Trainer(dataclasses.replace(cfg, chunk=chunk), job.algos, job.tasks, job.backend, job.devices,
+                    share_world=job.share_world)
   state = trainer.init(jax.random.key(job.seed))
   logs: list = []
   ckpt = (checkpoint_dir or Path(out_dir).parent / "checkpoints") / f"{job.run_id}.npz"
@@ -219,6 +224,7 @@ def _write(job, trainer, logs, failure, params, timing, out_dir) -> list[Path]:
                       for s in np.flatnonzero(fail)],
         # wall_s sums every session of a resumed run; the rate below is this session's alone.
         "timing": {**timing, "trained_together": list(job.algos), "devices": job.devices},
+        "share_world": job.share_world,
         **results.provenance(),
     }
     path = results.write_json(out_dir / f"{payload['run_id']}.json", "run", payload)
@@ -250,6 +256,9 @@ def add_job_arguments(p: argparse.ArgumentParser, algo_default: str) -> None:
                  "any algorithm's own (its Config, in its file under algos/)")
   p.add_argument("--seed", type=int, default=0)
   p.add_argument("--devices", type=positive_int, default=1, help="split the seeds over N local devices")
+  p.add_argument("--share-world", action="store_true",
+                 help="step a family's tasks as one physics world: faster on a GPU at the paper's one "
+                      "episode per update (envs/world.py); contact tasks differ at the solver's tolerance")
   p.add_argument("--resume", action="store_true", help="continue from each run's last checkpoint")
   p.add_argument("--checkpoint-dir", default=None,
                  help="where a checkpoint is kept after every chunk (default: <runs>/../checkpoints)")
@@ -335,7 +344,7 @@ def job_from_args(args, reduced: bool = False, **defaults) -> Job:
     refuse_repeats(tasks, "task")
   if args.backend not in envs.BACKENDS:
     raise UsageError(f"unknown backend {args.backend!r}; valid backends: {', '.join(envs.BACKENDS)}")
-  return Job(config, tuple(names), tasks, args.backend, args.seed, reduced, args.devices)
+  return Job(config, tuple(names), tasks, args.backend, args.seed, reduced, args.devices, args.share_world)
 
 
 def main(args) -> None:

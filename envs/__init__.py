@@ -19,6 +19,7 @@ from envs.plugins import import_all as _import_all
 from envs import backends
 from envs.env import LinkArmEnv
 from envs.task import FAMILIES, TaskSpec, family_tasks, parse_task, task_names
+from envs.world import SharedWorld
 
 # Every module of envs/ and envs/backends/ is imported, which registers the families and backends
 # they define; these orders are the orders of TASKS and BACKENDS, others follow by name.
@@ -44,9 +45,20 @@ def _make(spec: TaskSpec, backend: str) -> LinkArmEnv:
   return LinkArmEnv(spec, backend)
 
 
+def make_world(tasks: tuple[str, ...], backend: str = DEFAULT_BACKEND) -> SharedWorld:
+  """The tasks (of one episode length) as one physics world: one backend step advances them all
+  (envs/world.py says when that pays)."""
+  return _make_world(tuple(parse_task(t) if isinstance(t, str) else t for t in tasks), backend)
+
+
+@functools.lru_cache(maxsize=None)
+def _make_world(specs: tuple[TaskSpec, ...], backend: str) -> SharedWorld:
+  return SharedWorld(specs, backend)
+
+
 def available_backends() -> tuple[str, ...]:
   return tuple(name for name, entry in _BACKENDS.items() if entry.available())
 
 
-__all__ = ["TASKS", "BACKENDS", "FAMILIES", "family_tasks", "DEFAULT_BACKEND", "make", "available_backends",
-           "LinkArmEnv", "TaskSpec", "parse_task"]
+__all__ = ["TASKS", "BACKENDS", "FAMILIES", "family_tasks", "DEFAULT_BACKEND", "make", "make_world",
+           "available_backends", "LinkArmEnv", "SharedWorld", "TaskSpec", "parse_task"]

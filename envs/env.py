@@ -43,36 +43,52 @@ class LinkArmEnv(Env):
 
   def reset(self, rng: jax.Array) -> State:
     qpos, qvel = self.task.initial_state(rng)
-    pipeline_state = self.physics.init(qpos, qvel)
-    _, _, distance = self.task.reward(qpos, qvel)
-    zero = jnp.zeros(())
-    metrics = {"success": zero, "distance": distance, "nonfinite": zero}
-    info = {"elapsed": jnp.zeros((), jnp.int32), "truncation": zero}
-    return State(pipeline_state, self.task.observe(qpos, qvel), zero, zero, metrics, info)
+    return start(self.task, self.physics.init(qpos, qvel), qpos, qvel)
 
   def step(self, state: State, action: jax.Array) -> State:
-    action = jnp.asarray(action)
-    if action.shape != (self.action_size,) or not jnp.issubdtype(action.dtype, jnp.floating):
-      raise ValueError(
-          f"{self.task.name}: step expects a float action of shape ({self.action_size},), got "
-          f"{action.dtype} {action.shape}; vmap the env for batches")
-    pipeline_state = self.physics.step(state.pipeline_state, jnp.clip(action, -1.0, 1.0))
+    pipeline_state = self.physics.step(state.pipeline_state, checked_action(self.task, action))
     qpos, qvel = self.physics.qpos(pipeline_state), self.physics.qvel(pipeline_state)
-    reward, success, distance = self.task.reward(qpos, qvel)
-    elapsed = state.info["elapsed"] + 1
-    out_of_time = elapsed >= self.task.episode_length
-    nonfinite = ~(jnp.isfinite(qpos).all() & jnp.isfinite(qvel).all())
-    done = success | out_of_time
-    # Restart the count at an episode's end, as Brax's EpisodeWrapper does with its own: its
-    # AutoResetWrapper restores pipeline_state and obs but leaves info as it is.
-    elapsed = jnp.where(done, 0, elapsed)
-    # Update, not replace, the dicts: Brax's wrappers keep their own entries in them.
-    metrics = {**state.metrics, "success": success.astype(jnp.float32), "distance": distance,
-               "nonfinite": nonfinite.astype(jnp.float32)}
-    info = {**state.info, "elapsed": elapsed,
-            "truncation": (out_of_time & ~success).astype(jnp.float32)}
-    return state.replace(pipeline_state=pipeline_state, obs=self.task.observe(qpos, qvel),
-                         reward=reward, done=done.astype(jnp.float32), metrics=metrics, info=info)
+    return advance(self.task, state, pipeline_state, qpos, qvel)
+
+
+# What an env does around its physics, one function each, shared by LinkArmEnv and
+# envs.world.SharedWorld (which steps several tasks' arms as one world).
+def start(task: TaskSpec, pipeline_state, qpos: jax.Array, qvel: jax.Array) -> State:
+  """The State at reset, from the physics state and its (qpos, qvel)."""
+  _, _, distance = task.reward(qpos, qvel)
+  zero = jnp.zeros(())
+  metrics = {"success": zero, "distance": distance, "nonfinite": zero}
+  info = {"elapsed": jnp.zeros((), jnp.int32), "truncation": zero}
+  return State(pipeline_state, task.observe(qpos, qvel), zero, zero, metrics, info)
+
+
+def checked_action(task: TaskSpec, action) -> jax.Array:
+  """The action clipped to the controls' range, after its shape and dtype are checked."""
+  action = jnp.asarray(action)
+  if action.shape != (task.action_size,) or not jnp.issubdtype(action.dtype, jnp.floating):
+    raise ValueError(
+        f"{task.name}: step expects a float action of shape ({task.action_size},), got "
+        f"{action.dtype} {action.shape}; vmap the env for batches")
+  return jnp.clip(action, -1.0, 1.0)
+
+
+def advance(task: TaskSpec, state: State, pipeline_state, qpos: jax.Array, qvel: jax.Array) -> State:
+  """The State after one control step whose physics ended at (qpos, qvel)."""
+  reward, success, distance = task.reward(qpos, qvel)
+  elapsed = state.info["elapsed"] + 1
+  out_of_time = elapsed >= task.episode_length
+  nonfinite = ~(jnp.isfinite(qpos).all() & jnp.isfinite(qvel).all())
+  done = success | out_of_time
+  # Restart the count at an episode's end, as Brax's EpisodeWrapper does with its own: its
+  # AutoResetWrapper restores pipeline_state and obs but leaves info as it is.
+  elapsed = jnp.where(done, 0, elapsed)
+  # Update, not replace, the dicts: Brax's wrappers keep their own entries in them.
+  metrics = {**state.metrics, "success": success.astype(jnp.float32), "distance": distance,
+             "nonfinite": nonfinite.astype(jnp.float32)}
+  info = {**state.info, "elapsed": elapsed,
+          "truncation": (out_of_time & ~success).astype(jnp.float32)}
+  return state.replace(pipeline_state=pipeline_state, obs=task.observe(qpos, qvel),
+                       reward=reward, done=done.astype(jnp.float32), metrics=metrics, info=info)
 
 
 def rollout(env: Env, state: State, actions: jax.Array) -> State:

@@ -71,18 +71,22 @@ def test_an_algorithm_runs_the_same_whichever_algorithms_train_beside_it():
     np.testing.assert_allclose(np.asarray(x), np.asarray(y), rtol=1e-4, atol=1e-6)
 
 
-def test_tasks_stepped_in_one_scan_give_the_same_bits():
-  """fuse_tasks only changes the schedule (one scan per episode length instead of one per task):
-  the keys, hence the runs, are the same. Tasks of two lengths exercise the grouping."""
+@pytest.mark.parametrize("algo_names,tasks", [(("a2c",), ("reacher-2", "insert-2", "reacher-3")),
+                                              (("a2c", "mtac"), ("grasp-2", "grasp-4"))])
+def test_tasks_stepped_in_one_scan_or_one_world_give_the_same_bits(algo_names, tasks):
+  """fuse_tasks only changes the schedule (one scan per episode length instead of one per task),
+  and share_world steps those tasks as one physics world, which on MuJoCo C is each task's own
+  physics to the bit (the arms share no contact or force): the keys, hence the runs, are the same.
+  Tasks of two lengths exercise the grouping (insert-2 stays alone); Grasp, contacts."""
   cfg = Config(seeds=1, episodes=2 * 2, num_envs=2, chunk=2)
-  tasks = ("reacher-2", "insert-2", "reacher-3")
   out = []
-  for fuse in (False, True):
-    trainer = Trainer(cfg, ("a2c",), tasks, backend="mujoco", fuse_tasks=fuse)
+  for fuse, share in ((False, False), (True, False), (False, True)):
+    trainer = Trainer(cfg, algo_names, tasks, backend="mujoco", fuse_tasks=fuse, share_world=share)
+    assert len(trainer.worlds) == share
     out.append(trainer.run_chunk(trainer.init(jax.random.key(5))))
-  (a, logs_a), (b, logs_b) = out
-  for x, y in zip(jax.tree.leaves((a.params, logs_a)), jax.tree.leaves((b.params, logs_b))):
-    np.testing.assert_array_equal(np.asarray(x), np.asarray(y))
+  for other in out[1:]:
+    for x, y in zip(jax.tree.leaves((out[0][0].params, out[0][1])), jax.tree.leaves((other[0].params, other[1]))):
+      np.testing.assert_array_equal(np.asarray(x), np.asarray(y))
 
 
 def test_physics_gone_non_finite_after_an_episode_ends_reaches_no_gradient():

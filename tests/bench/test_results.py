@@ -66,6 +66,10 @@ def test_a_revised_task_changes_the_run_id_and_only_then():
   assert reacher.run_id.endswith(legacy)
   legacy = hashlib.sha1(json.dumps([cfg.to_dict(), grasp.tasks, 0, ("a2c",)], sort_keys=True).encode()).hexdigest()[:8]
   assert not grasp.run_id.endswith(legacy)
+  # A run in one shared world is another run (its contact physics differs at the solver's
+  # tolerance); separate worlds keep the ids they had.
+  shared = Job(cfg, ("a2c",), envs.family_tasks("reacher"), "mjx", share_world=True)
+  assert shared.run_id != reacher.run_id and reacher.run_id == Job(cfg, ("a2c",), reacher.tasks, "mjx").run_id
 
 
 def test_write_is_atomic_and_leaves_no_temporary_files(tmp_path):
@@ -425,18 +429,20 @@ def test_variants_and_partial_families_never_pass_for_the_paper_algorithm():
 
 def test_training_speed_of_algorithms_trained_together_at_several_seeds(tmp_path, capsys):
   """`bench speed --train --together --seeds 2`: one program of both algorithms, as the study runs
-  them; its env steps count every algorithm and seed."""
+  them; its env steps count every algorithm and seed; the tasks stepped apart, in one scan and as
+  one physics world are three points."""
   assert main(["speed", "--train", "--backend", "mujoco", "--families", "reacher", "--batch", "1",
-               "--updates", "1", "--algo", "a2c,mtac", "--seeds", "2", "--together", "--fuse-tasks", "off,on",
+               "--updates", "1", "--algo", "a2c,mtac", "--seeds", "2", "--together", "--fuse-tasks", "off,on,world",
                "--out", str(tmp_path / "speed")]) == 0
   [path] = tmp_path.glob("speed/*/train_mujoco.json")
   rows = results.load_json(path, "speed")["rows"]
-  assert [(r["algo"], r["seeds"], r["fuse_tasks"], r["valid"]) for r in rows] == [
-      ("a2c+mtac", 2, False, True), ("a2c+mtac", 2, True, True)]
+  assert sorted((r["algo"], r["seeds"], r["fuse_tasks"], r["share_world"], r["valid"]) for r in rows) == [
+      ("a2c+mtac", 2, False, False, True), ("a2c+mtac", 2, False, True, True), ("a2c+mtac", 2, True, False, True)]
   # 2 algorithms x 2 seeds x (3 tasks x 100 steps) per update: in-episode steps are at most that.
   assert all(0 < r["in_episode_env_steps_per_s"] <= r["simulated_env_steps_per_s"] * (1 + 1e-9) for r in rows)
   table = "\n".join(leaderboard.speed_tables(leaderboard.load_speed(tmp_path)))
-  assert "| reacher | a2c+mtac | 1 | 2 | no |" in table and "| reacher | a2c+mtac | 1 | 2 | yes |" in table
+  for stepped in ("apart", "one scan", "one world"):
+    assert f"| reacher | a2c+mtac | 1 | 2 | {stepped} |" in table
 
 
 def test_a_world_gone_non_finite_counts_once_and_invalidates_the_point(monkeypatch):
