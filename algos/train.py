@@ -66,7 +66,10 @@ class Trainer:
   # these small batches costs its chain of kernels, whatever it holds. Implies one scan per episode
   # length. The same physics, to the bit on MuJoCo C; on the other backends contact tasks differ
   # at the constraint solver's tolerance (its iterations stop for all tasks together), which a
-  # long run amplifies as any change of float order does: runs record it (bench/train.py).
+  # long run amplifies as any change of float order does: runs record it (bench/train.py). On 2
+  # CPU cores with mjx (the four algorithms, 5 seeds; `bench speed --train --fuse-tasks off,world`)
+  # it took 0.15 against 0.23 s per Reacher update but 3.0 against 1.3 s per Grasp update: there
+  # the solver's dense work grows faster than the arms it holds. Off by default.
   share_world: bool = False
 
   def __post_init__(self):

@@ -34,8 +34,18 @@ def test_each_task_keeps_its_own_model_in_the_shared_one(family):
     np.testing.assert_array_equal(joint.body_inertia[body], own.body_inertia[1:])
     geom = [g for g in range(own.ngeom) if own.geom(g).name]
     jgeom = [joint.geom(name("geom", g)).id for g in geom]
-    for field in ("geom_friction", "geom_contype", "geom_conaffinity", "geom_size"):
+    for field in ("geom_friction", "geom_size"):
       np.testing.assert_array_equal(getattr(joint, field)[jgeom], getattr(own, field)[geom])
+    # Contact bits: the task's own, moved to its share of the 32 bits, so that no pair of geoms
+    # of two tasks can collide and every pair of one task collides as in its own model.
+    i = tasks.index(task)
+    for field in ("geom_contype", "geom_conaffinity"):
+      np.testing.assert_array_equal(getattr(joint, field)[jgeom], getattr(own, field)[geom] << (32 // len(tasks) * i))
+  owner = [joint.geom(g).name.split("/")[0] for g in range(joint.ngeom)]   # every geom is named
+  for a in range(joint.ngeom):
+    for b in range(joint.ngeom):
+      if owner[a] != owner[b]:
+        assert not (joint.geom_contype[a] & joint.geom_conaffinity[b]), (joint.geom(a).name, joint.geom(b).name)
     act = [joint.actuator(name("actuator", a)).id for a in range(own.nu)]
     for field in ("actuator_gear", "actuator_ctrlrange"):
       np.testing.assert_array_equal(getattr(joint, field)[act], getattr(own, field))
