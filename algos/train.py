@@ -64,9 +64,12 @@ class Trainer:
   # Step the tasks of one episode length as one physics world (envs/world.py: their arms attached
   # side by side in one model), so that one backend step advances them all: on a GPU a step at
   # these small batches costs its chain of kernels, whatever it holds. Implies one scan per episode
-  # length. The same physics, to the bit on MuJoCo C; on the other backends contact tasks differ
-  # at the constraint solver's tolerance (its iterations stop for all tasks together), which a
-  # long run amplifies as any change of float order does: runs record it (bench/train.py). On 2
+  # length. The same physics, to the bit without contacts on MuJoCo C; with contacts, to the
+  # constraint solver's tolerance (one solve for all tasks' contacts), which a long run amplifies
+  # as any change of float order does: runs record it (bench/train.py). A non-finite state in one
+  # task reaches its world's other tasks (envs/README.md). On an H200 with warp (the four algorithms,
+  # 20 seeds) it took 0.072 against 0.165 s per Reacher update and 0.184 against 0.400 per Grasp
+  # update (results/speed/nvidia-h200/train_warp.json). On 2
   # CPU cores with mjx (the four algorithms, 5 seeds; `bench speed --train --fuse-tasks off,world`)
   # it took 0.15 against 0.23 s per Reacher update but 3.0 against 1.3 s per Grasp update: there
   # the solver's dense work grows faster than the arms it holds. Off by default.

@@ -79,7 +79,8 @@ def contrast_cis(terms, alphas, seed: int = 0) -> tuple[float, list[tuple[float,
   """(estimate, a CI per level 1 - alpha) of sum(coef * mean(x)) over `terms` = [(coef, x)] or
   [(coef, x, ids)], all read from one bootstrap over seeds. Terms with equal `ids` (`seed_ids`:
   the same seeds, in one order) are resampled together, seed by seed: a seed gives every
-  algorithm of a job, and every job of one --seed and seed count, the same random numbers
+  algorithm of a job, and every job of one --seed, task list and episodes per update, the same
+  random numbers
   (algos/train.py), so their scores are paired and their correlation must stay in the
   resamples (resampled apart, a positive one widens the interval and a negative one narrows it
   below its level). A term without ids is resampled on its own. Each interval is the expanded
@@ -111,9 +112,11 @@ def term(coef: float, row: dict, score: str) -> tuple:
 
 
 def seed_ids(run: dict, seeds) -> tuple:
-  """Names for the given seed indices of a run that say which random numbers they drew: (the
-  job's --seed, its seed count, the index). Equal names, equal keys (algos/train.py `init`)."""
-  return tuple((run.get("seed", 0), run["config"].get("seeds"), int(i)) for i in seeds)
+  """Names for the given seed indices of a run that say which random numbers they drew: the job's
+  --seed, its tasks in order (each task's keys are split off by position) and episodes per update
+  (resets are split by it), and the index. Equal names, equal keys (algos/train.py)."""
+  tasks, num_envs = tuple(run["tasks"]), run["config"].get("num_envs", 1)
+  return tuple((run.get("seed", 0), tasks, num_envs, int(i)) for i in seeds)
 
 
 def iqm(x: np.ndarray) -> float:
@@ -248,7 +251,9 @@ def task_row(run: dict, task: str) -> dict:
   every = seed_ids(run, range(success.shape[0]))
   with_return = seed_ids(run, [i for i, c in enumerate(run["curves"][task]["return"]) if not frozen_before_first_point(c)])
   return {
-      "family": run.get("family") or "mixed", "task": task, "algo": algo_label(run), "backend": run["backend"],
+      "family": run.get("family") or "mixed", "task": task, "algo": algo_label(run),
+      # A run whose tasks shared one physics world (envs/world.py) is its own row and ranking.
+      "backend": run["backend"] + (" (one world)" if run.get("share_world") else ""),
       "alpha": run_alpha(run), "paper": is_paper_algorithm(run), "sweep": is_alpha_variant(run),
       "seeds": success.shape[0], "episodes": int(episodes[-1]),   # the success columns' seeds
       "success": float(fs.mean()), "success_ci": bootstrap_ci(fs), "success_iqm": iqm(fs),

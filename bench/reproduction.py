@@ -24,22 +24,25 @@ EQUAL_RETURN_FRACTION = 0.05
 
 def _protocol(run) -> tuple:
   """A run's protocol as a sort key, the paper's first: 1 episode per update, the family's episode
-  budget, then the most seeds and episodes. A claim compares runs of one protocol only (more
+  budget, then the most seeds and episodes, separate worlds before one shared world (whose contact
+  physics differs at the solver's tolerance). A claim compares runs of one protocol only (more
   seeds narrow one side's interval, more episodes per update change what an episode buys)."""
   c = run["config"]
   family = envs.FAMILIES.get(run["family"])
   off_budget = family is not None and c.get("episodes", 0) != family.study_episodes
-  return (c.get("num_envs", 1), off_budget, -c.get("seeds", 0), -c.get("episodes", 0))
+  return (c.get("num_envs", 1), off_budget, -c.get("seeds", 0), -c.get("episodes", 0), bool(run.get("share_world")))
 
 
 def _describe(protocol) -> str:
-  num_envs, off_budget, seeds, episodes = protocol
-  return f"{-seeds} seeds, {-episodes} episodes{' (not the paper budget)' if off_budget else ''}, {num_envs}/update"
+  num_envs, off_budget, seeds, episodes, shared = protocol
+  return (f"{-seeds} seeds, {-episodes} episodes{' (not the paper budget)' if off_budget else ''}, {num_envs}/update"
+          + (", tasks in one world" if shared else ""))
 
 
 def _indexes(runs, backend) -> dict:
   """{protocol: {(task, algo): (row, run)}} over one backend's full runs, the most faithful protocol
-  first (`_protocol`); of two runs of one algorithm and protocol, the later run id. MT-AC runs of
+  first (`_protocol`); of two runs of one algorithm and protocol, the one of the largest run id
+  (an arbitrary but fixed choice: ids end in a hash). MT-AC runs of
   the alpha sweep (alpha other than the paper's 0.5) are not the paper's algorithm and are left out."""
   paper = [r for r in runs if r["backend"] == backend and not r["reduced"] and leaderboard.is_paper_algorithm(r)]
   out = {}

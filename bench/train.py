@@ -224,7 +224,7 @@ def _write(job, trainer, logs, failure, params, timing, out_dir) -> list[Path]:
                       for s in np.flatnonzero(fail)],
         # wall_s sums every session of a resumed run; the rate below is this session's alone.
         "timing": {**timing, "trained_together": list(job.algos), "devices": job.devices},
-        "share_world": job.share_world,
+        "share_world": bool(trainer.worlds),
         **results.provenance(),
     }
     path = results.write_json(out_dir / f"{payload['run_id']}.json", "run", payload)
@@ -344,6 +344,10 @@ def job_from_args(args, reduced: bool = False, **defaults) -> Job:
     refuse_repeats(tasks, "task")
   if args.backend not in envs.BACKENDS:
     raise UsageError(f"unknown backend {args.backend!r}; valid backends: {', '.join(envs.BACKENDS)}")
+  lengths = [envs.parse_task(t).episode_length for t in tasks]
+  if args.share_world and len(set(lengths)) == len(lengths):
+    raise UsageError(f"--share-world: no two of {', '.join(tasks)} have one episode length, so no world is "
+                     "shared; leave it out, or train a family (--family)")
   return Job(config, tuple(names), tasks, args.backend, args.seed, reduced, args.devices, args.share_world)
 
 

@@ -15,7 +15,8 @@ part of a task lies within 0.6 m of its frame, so no contact and no force couple
 each task's dynamics is its own model's. What does change is the constraint solver's grouping:
 the contacts of all tasks are one problem, whose iterations stop together, so a contact task
 agrees with its own world to the solver's tolerance, not to the bit (tests/envs/test_world.py
-measures it). Each task's qpos, qvel and ctrl are a contiguous slice of the joint model's
+measures it), and a long run drifts apart as under any change of float order. A non-finite state
+in one task reaches the others through the joint solve (MuJoCo C resets the whole data on it). Each task's qpos, qvel and ctrl are a contiguous slice of the joint model's
 (checked), and observation, reward, success and the NaN flag are each task's own code (envs/env.py),
 on its own slice.
 """
@@ -58,8 +59,8 @@ def joint_model(tasks: tuple[TaskSpec, ...]) -> mujoco.MjModel:
 def _own_bits(task: TaskSpec, i: int, n: int, bits: int) -> int:
   """A geom's contype or conaffinity moved to task i's share of the 32 bits. The z spacing alone
   keeps the arms apart, but backends without a broad phase (MJX) check every pair whose bits
-  match, and carry a contact row for each: three Grasp arms in one world stepped 3.8 times slower
-  on MJX with the tasks' own bits (one bit each) than with these."""
+  match, and carry a contact row for each: three Grasp arms in one world stepped 6.2 s per update
+  on MJX (2 CPU cores, four algorithms, 5 seeds) with the tasks' own bits, 3.0 s with these."""
   width = 32 // n
   if bits >> width:
     raise ValueError(f"{task.name}: collision bits {bits:#x} do not fit the {width} bits a task gets in a world of {n}")
@@ -79,6 +80,13 @@ def _slices(model: mujoco.MjModel, tasks) -> list[tuple[slice, slice]]:
     if list(q) != list(range(q[0], q[0] + own.nq)) or act != list(range(act[0], act[0] + own.nu)):
       raise ValueError(f"{task.name}: its joints or actuators are not contiguous in the shared world")
     out.append((slice(int(q[0]), int(q[0]) + own.nq), slice(act[0], act[0] + own.nu)))
+    for field in ("timestep", "integrator", "gravity", "solver", "iterations", "tolerance", "cone"):
+      if not np.array_equal(getattr(model.opt, field), getattr(own.opt, field)):
+        raise ValueError(f"{task.name}: its <option> {field} differs from the shared world's (the first task's)")
+  # reset concatenates the tasks' qpos in task order: the slices must tile qpos and ctrl so.
+  if [sl.start for sl, _ in out] != list(np.cumsum([0] + [sl.stop - sl.start for sl, _ in out])[:-1]) \
+     or out[-1][0].stop != model.nq:
+    raise ValueError("the tasks' joints do not follow one another in the shared world's qpos")
   return out
 
 

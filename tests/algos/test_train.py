@@ -76,8 +76,9 @@ def test_an_algorithm_runs_the_same_whichever_algorithms_train_beside_it():
 def test_tasks_stepped_in_one_scan_or_one_world_give_the_same_bits(algo_names, tasks):
   """fuse_tasks only changes the schedule (one scan per episode length instead of one per task),
   and share_world steps those tasks as one physics world, which on MuJoCo C is each task's own
-  physics to the bit (the arms share no contact or force): the keys, hence the runs, are the same.
-  Tasks of two lengths exercise the grouping (insert-2 stays alone); Grasp, contacts."""
+  physics to the bit while no contact is made (none is in these two short updates; see
+  tests/envs/test_world.py for contacts): the keys, hence the runs, are the same. Tasks of two
+  lengths exercise the grouping (insert-2 stays alone)."""
   cfg = Config(seeds=1, episodes=2 * 2, num_envs=2, chunk=2)
   out = []
   for fuse, share in ((False, False), (True, False), (False, True)):

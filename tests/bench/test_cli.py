@@ -34,6 +34,7 @@ BAD = [
     (["train", "--seeds", "0"], "must be a positive integer"),
     (["train", "--episodes", "-3"], "must be a positive integer"),
     (["train", "--num-envs", "0"], "must be a positive integer"),
+    (["train", "--tasks", "reacher-2,insert-2", "--algo", "a2c", "--share-world"], "no world is shared"),
     (["run", "--backend", "physx"], "valid backends"),
     (["run", "--seeds", "0", "--no-speed"], "must be a positive integer"),
     (["speed", "--batch", "0"], "positive integers"),

@@ -360,11 +360,11 @@ def test_paired_seeds_are_resampled_together():
   seeds (no ids, or other ids) are resampled on their own."""
   rng = np.random.default_rng(0)
   x = rng.uniform(0, 1, 8)
-  ids = leaderboard.seed_ids({"seed": 0, "config": {"seeds": 8}}, range(8))
+  ids = leaderboard.seed_ids({"seed": 0, "tasks": ["reacher-2"], "config": {}}, range(8))
   assert leaderboard.contrast_ci([(1, x + 0.1, ids), (-1, x, ids)]) == pytest.approx((0.1, 0.1, 0.1))
   _, lo, hi = leaderboard.contrast_ci([(1, x + 0.1), (-1, x)])
   assert lo < 0 < hi
-  other = leaderboard.seed_ids({"seed": 1, "config": {"seeds": 8}}, range(8))
+  other = leaderboard.seed_ids({"seed": 0, "tasks": ["reacher-3"], "config": {}}, range(8))   # other keys
   assert leaderboard.contrast_ci([(1, x + 0.1, ids), (-1, x, other)])[1:] == pytest.approx((lo, hi))
   with pytest.raises(ValueError, match="8 seeds was given 7 seed ids"):
     leaderboard.contrast_ci([(1, x, ids[:7])])

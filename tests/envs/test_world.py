@@ -78,6 +78,7 @@ def _rollouts(family, backend, steps):
 
 @pytest.mark.parametrize("family", sorted(envs.FAMILIES))
 def test_the_shared_world_is_each_tasks_own_physics_on_mujoco_c(family):
+  """From resets under random actions (no contact is made in these 60 steps): to the bit."""
   shared, apart = _rollouts(family, "mujoco", steps=60)
   for s, a in zip(shared, apart):
     np.testing.assert_array_equal(np.asarray(s), np.asarray(a))
@@ -86,8 +87,8 @@ def test_the_shared_world_is_each_tasks_own_physics_on_mujoco_c(family):
 @pytest.mark.parametrize("backend", ["mjx", "warp"])
 @pytest.mark.parametrize("family", sorted(envs.FAMILIES))
 def test_the_shared_world_agrees_with_separate_worlds_to_the_solvers_tolerance(family, backend):
-  """Contacts of all tasks are one solver problem there: agreement to about float32 precision
-  over the steps (seen: at most 3e-5 in 100 steps of Grasp on mjx), not to the bit."""
+  """From resets under random actions (joint limits are hit, contacts are not): agreement to about
+  float32 precision (seen: at most 3e-5 in 100 steps of Grasp on mjx), not to the bit."""
   if backend not in envs.available_backends():
     pytest.skip(f"{backend} is not installed")
   shared, apart = _rollouts(family, backend, steps=60)
@@ -106,3 +107,28 @@ def test_a_shared_world_refuses_what_it_cannot_hold():
   joint, states = world.reset((jax.random.key(0), jax.random.key(1)))
   with pytest.raises(ValueError, match=r"reacher-3: step expects a float action of shape \(3,\)"):
     world.step(joint, states, (jnp.zeros(2), jnp.zeros(2)))
+
+
+@pytest.mark.parametrize("family", ["insert", "grasp"])
+def test_contacts_in_the_shared_world_agree_with_each_tasks_own_on_mujoco_c(family):
+  """Arms driven into the wall (Insert) or the ball (Grasp): the joint model finds the contacts
+  each task's own model finds, and the states agree to the solver's tolerance (not to the bit: the
+  contacts of all tasks are one solve; about 1e-6 after 300 Grasp steps)."""
+  tasks = _tasks(family)
+  joint = world_mod.joint_model(tasks)
+  slices = world_mod._slices(joint, tasks)
+  own = [mujoco.MjModel.from_xml_string(t.mjcf()) for t in tasks]
+  jd, ods = mujoco.MjData(joint), [mujoco.MjData(m) for m in own]
+  for task, d, (q, _) in zip(tasks, ods, slices):
+    d.qpos[: task.n_links] = [0.25, 0.1, 0.05, 0.0][: task.n_links] if family == "insert" else 0.0
+    jd.qpos[q] = d.qpos
+  rng, diff, contact_steps = np.random.default_rng(0), 0.0, 0
+  for _ in range(100):
+    for m, d, (q, c) in zip(own, ods, slices):
+      d.ctrl[:] = jd.ctrl[c] = np.clip(rng.normal(0.5, 0.5, m.nu), -1, 1)   # pushed one way
+      mujoco.mj_step(m, d)
+    mujoco.mj_step(joint, jd)
+    assert jd.ncon == sum(d.ncon for d in ods)
+    contact_steps += jd.ncon > 0
+    diff = max([diff] + [np.abs(np.r_[jd.qpos[q] - d.qpos, jd.qvel[q] - d.qvel]).max() for d, (q, _) in zip(ods, slices)])
+  assert contact_steps >= 20 and diff < 1e-5, (contact_steps, diff)
