@@ -69,10 +69,10 @@ class Trainer:
   # as any change of float order does: runs record it (bench/train.py). A non-finite state in one
   # task reaches its world's other tasks (envs/README.md). On an H200 with warp (the four algorithms,
   # 20 seeds) it took 0.072 against 0.165 s per Reacher update and 0.184 against 0.400 per Grasp
-  # update (results/speed/nvidia-h200/train_warp.json). On 2
-  # CPU cores with mjx (the four algorithms, 5 seeds; `bench speed --train --fuse-tasks off,world`)
-  # it took 0.15 against 0.23 s per Reacher update but 3.0 against 1.3 s per Grasp update: there
-  # the solver's dense work grows faster than the arms it holds. Off by default.
+  # update (results/speed/nvidia-h200/train_warp.json). On 2 CPU cores with mjx (the four
+  # algorithms, 5 seeds; `bench speed --train --fuse-tasks off,world`) it took 0.15 against 0.23 s
+  # per Reacher update but 3.0 against 1.3 s per Grasp update: there the solver's dense work grows
+  # faster than the arms it holds. Off by default.
   share_world: bool = False
 
   def __post_init__(self):
