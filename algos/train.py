@@ -67,12 +67,12 @@ class Trainer:
   # length. The same physics, to the bit without contacts on MuJoCo C; with contacts, to the
   # constraint solver's tolerance (one solve for all tasks' contacts), which a long run amplifies
   # as any change of float order does: runs record it (bench/train.py). A non-finite state in one
-  # task reaches its world's other tasks (envs/README.md). On an H200 with warp (the four algorithms,
-  # 20 seeds) it took 0.072 against 0.165 s per Reacher update and 0.184 against 0.400 per Grasp
-  # update (results/speed/nvidia-h200/train_warp.json). On 2 CPU cores with mjx (the four
-  # algorithms, 5 seeds; `bench speed --train --fuse-tasks off,world`) it took 0.15 against 0.23 s
-  # per Reacher update but 3.0 against 1.3 s per Grasp update: there the solver's dense work grows
-  # faster than the arms it holds. Off by default.
+  # task reaches its world's other tasks (envs/README.md; hence `_act`'s zero control). On an
+  # H200 with warp (the four algorithms, 20 seeds) it took 0.072 against 0.165 s per Reacher
+  # update and 0.184 against 0.400 per Grasp update (results/speed/nvidia-h200/train_warp.json).
+  # On 2 CPU cores with mjx (the four algorithms, 5 seeds; `bench speed --train --fuse-tasks
+  # off,world`) it took 0.15 against 0.23 s per Reacher update but 3.0 against 1.3 s per Grasp
+  # update: there the solver's dense work grows faster than the arms it holds. Off by default.
   share_world: bool = False
 
   def __post_init__(self):
@@ -138,7 +138,7 @@ class Trainer:
 
         def step(carry, keys, tasks=tasks, world=world):
           joint, carries = carry
-          actions = tuple(self._act(params, i, c[0], keys[j]) for j, (i, c) in enumerate(zip(tasks, carries)))
+          actions = tuple(self._act(params, i, c, keys[j]) for j, (i, c) in enumerate(zip(tasks, carries)))
           joint, states = jax.vmap(world.step)(joint, tuple(c[0] for c in carries), actions)
           stepped = [self._record(c, a, s) for c, a, s in zip(carries, actions, states)]
           return (joint, tuple(c for c, _ in stepped)), tuple(o for _, o in stepped)
@@ -156,12 +156,19 @@ class Trainer:
     A, E = len(self.algos), self.config.num_envs
     return jax.vmap(self.envs[i].reset)(jnp.tile(jax.random.split(key, E), A)), jnp.ones(A * E)
 
-  def _act(self, params, i: int, state, key):
-    """Task i's A * E actions, each algorithm acting on its own slice (the same noise)."""
+  def _act(self, params, i: int, carry, key):
+    """Task i's A * E actions, each algorithm acting on its own slice (the same noise).
+
+    A world whose episode has ended gets zero control until the next update resets it: its steps
+    are masked out of the batch, but its physics keeps stepping, and driven on by a policy it can
+    go non-finite there. Masked out, that is harmless in a world of its own; in a shared world
+    (envs/world.py) it would reach the other tasks' arms through the joint constraint solve."""
+    state, alive = carry
     A, E = len(self.algos), self.config.num_envs
     obs = state.obs.reshape(A, E, -1)
-    return jnp.concatenate([nets.sample(key, *algo.policy(params[a], i, obs[a]))
-                            for a, algo in enumerate(self.algos)])
+    action = jnp.concatenate([nets.sample(key, *algo.policy(params[a], i, obs[a]))
+                              for a, algo in enumerate(self.algos)])
+    return jnp.where(alive[:, None] > 0, action, 0.0)
 
   def _record(self, carry, action, nxt):
     """The carry after a step to `nxt`, and what the batch keeps of it."""
@@ -174,7 +181,7 @@ class Trainer:
 
   def _step(self, params, i: int, carry, key):
     """One step of task i's A * E worlds."""
-    action = self._act(params, i, carry[0], key)
+    action = self._act(params, i, carry, key)
     return self._record(carry, action, jax.vmap(self.envs[i].step)(carry[0], action))
 
   def _batches(self, traj, last_obs) -> tuple[tuple[Batch, ...], tuple[dict, ...]]:

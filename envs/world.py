@@ -16,7 +16,9 @@ each task's dynamics is its own model's. What does change is the constraint solv
 the contacts of all tasks are one problem, whose iterations stop together, so a contact task
 agrees with its own world to the solver's tolerance, not to the bit (tests/envs/test_world.py
 measures it), and a long run drifts apart as under any change of float order. A non-finite state
-in one task reaches the others through the joint solve (MuJoCo C resets the whole data on it). Each task's qpos, qvel and ctrl are a contiguous slice of the joint model's
+in one task reaches the others through the joint solve (MuJoCo C resets the whole data on it): the
+trainer gives a task whose episode has ended zero control (algos/train.py, `_act`). Each task's
+qpos, qvel and ctrl are a contiguous slice of the joint model's
 (checked), and observation, reward, success and the NaN flag are each task's own code (envs/env.py),
 on its own slice.
 """

@@ -117,3 +117,19 @@ def test_physics_gone_non_finite_after_an_episode_ends_reaches_no_gradient():
     assert np.isfinite(loss), algo.name
     assert all(np.isfinite(g).all() for g in jax.tree.leaves(grads)), algo.name
     assert all(float(logs[a]["nonfinite"]) == 0 for _, logs in per_task)   # nothing inside an episode
+
+
+def test_a_world_whose_episode_has_ended_gets_zero_control(trainer):
+  """Its physics steps on until the next reset, masked out of the batch; driven on by a policy (here
+  on a NaN observation) it could diverge, which in a shared world (envs/world.py) would reach the
+  other tasks' arms. So its control is zero, and the live worlds get the policy's actions."""
+  import types
+  E, o = trainer.config.num_envs, trainer.envs[0].task.observation_size
+  alive = (jnp.arange(E) % 2).astype(jnp.float32)
+  obs = jnp.where(alive[:, None] > 0, jax.random.normal(jax.random.key(1), (E, o)), jnp.nan)
+  params = trainer.init(jax.random.key(0)).params
+  params = jax.tree.map(lambda x: x[0], params)
+  action = trainer._act(params, 0, (types.SimpleNamespace(obs=obs), alive), jax.random.key(2))
+  assert action.shape == (E, trainer.envs[0].task.action_size)
+  np.testing.assert_array_equal(np.asarray(action[::2]), 0.0)
+  assert np.isfinite(action[1::2]).all() and (np.abs(action[1::2]) > 0).all()
