@@ -79,11 +79,15 @@ class Trainer:
     if not self.algo_names or not self.task_names:
       raise ValueError("a trainer needs at least one algorithm and one task")
     set_ = lambda k, v: object.__setattr__(self, k, v)
-    set_("envs", tuple(envs.make(t, backend=self.backend) for t in self.task_names))
-    set_("worlds", {tasks: envs.make_world(tuple(self.task_names[i] for i in tasks), self.backend)
+    set_("specs", tuple(envs.parse_task(t) for t in self.task_names))
+    set_("worlds", {tasks: envs.make_world(tuple(self.specs[i] for i in tasks), self.backend)
                     for tasks in self._groups() if self.share_world and len(tasks) > 1})
-    specs = [e.task for e in self.envs]
-    set_("algos", tuple(algos.make(a, self.config, specs) for a in self.algo_names))
+    # Each task outside a shared world gets its own env; a world's tasks get none (building one
+    # would build, and on warp allocate, physics that is never stepped).
+    in_world = {i for tasks in self.worlds for i in tasks}
+    set_("envs", {i: envs.make(spec, backend=self.backend)
+                  for i, spec in enumerate(self.specs) if i not in in_world})
+    set_("algos", tuple(algos.make(a, self.config, self.specs) for a in self.algo_names))
     set_("optimizer", optax.adam(self.config.learning_rate))
     set_("mesh", _seed_mesh(self.devices, self.config.seeds))
     chunk = self._run_chunk
@@ -109,8 +113,8 @@ class Trainer:
   def _groups(self) -> list[tuple[int, ...]]:
     """The tasks stepped in one scan: one each, or those of one episode length together."""
     groups = {}
-    for i, env in enumerate(self.envs):
-      groups.setdefault(env.task.episode_length if self.fuse_tasks or self.share_world else i, []).append(i)
+    for i, spec in enumerate(self.specs):
+      groups.setdefault(spec.episode_length if self.fuse_tasks or self.share_world else i, []).append(i)
     return [tuple(g) for g in groups.values()]
 
   def _rollouts(self, params, task_keys) -> list[tuple[tuple[Batch, ...], tuple[dict, ...]]]:
@@ -120,9 +124,9 @@ class Trainer:
     step steps all of them: on a GPU an update's time goes with the number of sequential steps
     (kernel launches and loop latency) more than with the worlds a step holds. With `share_world`
     that scan steps them as one physics world. Either way each task draws the same keys."""
-    out = [None] * len(self.envs)
+    out = [None] * len(self.specs)
     for tasks in self._groups():
-      length = self.envs[tasks[0]].task.episode_length
+      length = self.specs[tasks[0]].episode_length
       k_reset, k_act = zip(*(jax.random.split(task_keys[i]) for i in tasks))
       world = self.worlds.get(tasks)
       if world is None:
@@ -212,7 +216,7 @@ class Trainer:
     return tuple(batches), tuple(logs)
 
   def _update(self, state: TrainState, _):
-    key, *task_keys = jax.random.split(state.key, len(self.envs) + 1)
+    key, *task_keys = jax.random.split(state.key, len(self.specs) + 1)
     # per_task[i] = (batches per algorithm, logs per algorithm)
     per_task = self._rollouts(state.params, task_keys)
 

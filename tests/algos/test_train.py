@@ -84,6 +84,8 @@ def test_tasks_stepped_in_one_scan_or_one_world_give_the_same_bits(algo_names, t
   for fuse, share in ((False, False), (True, False), (False, True)):
     trainer = Trainer(cfg, algo_names, tasks, backend="mujoco", fuse_tasks=fuse, share_world=share)
     assert len(trainer.worlds) == share
+    in_world = {i for group in trainer.worlds for i in group}
+    assert set(trainer.envs) == set(range(len(tasks))) - in_world   # no physics built twice
     out.append(trainer.run_chunk(trainer.init(jax.random.key(5))))
   for other in out[1:]:
     for x, y in zip(jax.tree.leaves((out[0][0].params, out[0][1])), jax.tree.leaves((other[0].params, other[1]))):
@@ -102,8 +104,8 @@ def test_physics_gone_non_finite_after_an_episode_ends_reaches_no_gradient():
   valid = jnp.broadcast_to((jnp.arange(T) < 3)[:, None], (T, A * E)).astype(jnp.float32)
   after = (valid == 0)
   per_task = []
-  for env in trainer.envs:
-    o, u = env.task.observation_size, env.task.action_size
+  for spec in trainer.specs:
+    o, u = spec.observation_size, spec.action_size
     k1, k2, k3, key = jax.random.split(key, 4)
     poison = lambda x: jnp.where(after.reshape(T, A * E, *([1] * (x.ndim - 2))), jnp.nan, x)
     traj = (poison(jax.random.normal(k1, (T, A * E, o))), poison(jax.random.normal(k2, (T, A * E, u))),
@@ -124,12 +126,12 @@ def test_a_world_whose_episode_has_ended_gets_zero_control(trainer):
   on a NaN observation) it could diverge, which in a shared world (envs/world.py) would reach the
   other tasks' arms. So its control is zero, and the live worlds get the policy's actions."""
   import types
-  E, o = trainer.config.num_envs, trainer.envs[0].task.observation_size
+  E, o = trainer.config.num_envs, trainer.specs[0].observation_size
   alive = (jnp.arange(E) % 2).astype(jnp.float32)
   obs = jnp.where(alive[:, None] > 0, jax.random.normal(jax.random.key(1), (E, o)), jnp.nan)
   params = trainer.init(jax.random.key(0)).params
   params = jax.tree.map(lambda x: x[0], params)
   action = trainer._act(params, 0, (types.SimpleNamespace(obs=obs), alive), jax.random.key(2))
-  assert action.shape == (E, trainer.envs[0].task.action_size)
+  assert action.shape == (E, trainer.specs[0].action_size)
   np.testing.assert_array_equal(np.asarray(action[::2]), 0.0)
   assert np.isfinite(action[1::2]).all() and (np.abs(action[1::2]) > 0).all()
