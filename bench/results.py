@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import datetime
 import functools
+import hashlib
 import importlib.metadata
 import json
 import os
@@ -54,20 +55,35 @@ def card_slug() -> str:
   return device_name().lower().replace(" ", "-")
 
 
+CODE_DIRS = ("envs", "algos", "bench")
+
+
+def source_hash(root: Path = ROOT.parent) -> str:
+  """A hash of the code that runs: every .py file of envs/, algos/ and bench/, by path. It names
+  the code where git cannot: the GPU machine's copy of a checkout carries a stale .git, whose
+  HEAD is not the tree that was sent (bench.results.source_hash(tree) of a checkout of the
+  commit gives the same hash)."""
+  h = hashlib.sha256()
+  for path in sorted(p for d in CODE_DIRS for p in (root / d).rglob("*.py")):
+    h.update(path.relative_to(root).as_posix().encode() + b"\0" + path.read_bytes() + b"\0")
+  return h.hexdigest()[:12]
+
+
 @functools.cache
 def code_version() -> dict[str, Any]:
-  """The linkarm commit that runs (None outside a git checkout, e.g. the GPU machine's copy) and
-  whether the code (envs/, algos/, bench/) differs from it."""
+  """The linkarm commit that runs (None outside a git checkout), whether the code (envs/, algos/,
+  bench/) differs from it, and the hash of that code (`source_hash`), which holds on any copy."""
   root = ROOT.parent
+  source = source_hash(root)
   try:
     git = ["git", "-C", str(root)]
     commit = subprocess.run(git + ["rev-parse", "--short=12", "HEAD"], capture_output=True, text=True,
                             timeout=10, check=True).stdout.strip()
-    dirty = subprocess.run(git + ["diff", "--quiet", "HEAD", "--", "envs", "algos", "bench"],
+    dirty = subprocess.run(git + ["diff", "--quiet", "HEAD", "--", *CODE_DIRS],
                            capture_output=True, timeout=10).returncode != 0
   except (OSError, subprocess.SubprocessError):
-    return {"commit": None, "dirty": None}
-  return {"commit": commit, "dirty": dirty}
+    return {"commit": None, "dirty": None, "source": source}
+  return {"commit": commit, "dirty": dirty, "source": source}
 
 
 def provenance() -> dict[str, Any]:

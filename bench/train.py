@@ -84,19 +84,23 @@ def train(job: Job, out_dir: Path = results.ROOT / "runs", checkpoint_dir: Path 
   ckpt = (checkpoint_dir or Path(out_dir).parent / "checkpoints") / f"{job.run_id}.npz"
   started = time.perf_counter()
   compile_s = None
-  earlier = {"wall_s": 0.0, "sessions": 0, "commits": []}   # what a resumed checkpoint ran before
-  commit = results.code_version()["commit"]
+  # What a resumed checkpoint ran before. "sources" (results.source_hash) names the code where the
+  # commit cannot (the GPU machine's copy has a stale .git); checkpoints before it lack it.
+  earlier = {"wall_s": 0.0, "sessions": 0, "commits": [], "sources": []}
+  commit, source = results.code_version()["commit"], results.code_version()["source"]
   if resume and ckpt.exists():
     abstract = jax.eval_shape(trainer.run_chunk, state)[1]
     state, logs, meta = checkpoint.load(ckpt, state, lambda n: [abstract] * n)
     logs = list(logs)
     earlier = {k: meta.get(k, v) for k, v in earlier.items()}
     print(f"resumed {job.run_id} at update {meta['chunks_done'] * chunk} of {n_chunks * chunk}")
-    if earlier["commits"] and commit != earlier["commits"][-1]:
-      print(f"note: the checkpoint was written by commit {earlier['commits'][-1]}, this is {commit}; "
-            "the run records both (a change to algos/ or envs/ in between makes it a mixed run)")
+    if earlier["sources"] and source != earlier["sources"][-1]:
+      print(f"note: the checkpoint was written by other code (source {earlier['sources'][-1]}, commit "
+            f"{earlier['commits'][-1]}), this is source {source}, commit {commit}; the run records both "
+            "(a change to algos/ or envs/ in between makes it a mixed run)")
   resumed_at = len(logs)
   commits = list(dict.fromkeys(earlier["commits"] + [commit]))
+  sources = list(dict.fromkeys(earlier["sources"] + [source]))
   bar = _progress_bar(job, total=n_chunks * chunk, initial=len(logs) * chunk, enabled=progress)
   while len(logs) < n_chunks:
     t0 = time.perf_counter()
@@ -109,8 +113,8 @@ def train(job: Job, out_dir: Path = results.ROOT / "runs", checkpoint_dir: Path 
     bar.update(chunk)
     if len(logs) < n_chunks:   # every run can be resumed after a kill (--resume)
       checkpoint.save(ckpt, state, logs, {"chunks_done": len(logs), "run_id": job.run_id, "commits": commits,
-                                          "wall_s": earlier["wall_s"] + time.perf_counter() - started,
-                                          "sessions": earlier["sessions"] + 1})
+                                          "sources": sources, "sessions": earlier["sessions"] + 1,
+                                          "wall_s": earlier["wall_s"] + time.perf_counter() - started})
   bar.close()
   failure = np.asarray(state.failure)   # [seeds, algos]
   if failure.any():   # the frozen seeds; the others trained on to the end
@@ -118,7 +122,8 @@ def train(job: Job, out_dir: Path = results.ROOT / "runs", checkpoint_dir: Path 
   session = time.perf_counter() - started
   timing = {"wall_s": round(earlier["wall_s"] + session, 2), "sessions": earlier["sessions"] + 1,
             "this_session_s": round(session, 2), "chunks_this_session": len(logs) - resumed_at,
-            "first_chunk_with_compile_s": round(compile_s or 0.0, 2), "commits": commits}
+            "first_chunk_with_compile_s": round(compile_s or 0.0, 2), "commits": commits,
+            "sources": sources}
   paths = _write(job, trainer, logs, failure, state.params, timing, out_dir)
   if ckpt.exists() and len(logs) == n_chunks:
     ckpt.unlink()

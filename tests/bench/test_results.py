@@ -465,3 +465,18 @@ def test_a_diverging_mujoco_c_baseline_is_not_valid(monkeypatch):
   assert not speed.measure_rollout("reacher-2", batch=4, steps=50)["valid"]
   monkeypatch.setattr(cls, "mjcf", mjcf)
   assert speed.measure_rollout("reacher-2", batch=4, steps=50)["valid"]
+
+
+def test_source_hash_names_the_code_on_any_copy(tmp_path):
+  """A copy of envs/, algos/ and bench/ without .git hashes as the checkout does; a change to
+  any .py file changes it, other files do not."""
+  import shutil
+  root = results.ROOT.parent
+  for d in results.CODE_DIRS:
+    shutil.copytree(root / d, tmp_path / d, ignore=shutil.ignore_patterns("__pycache__"))
+  assert results.source_hash(tmp_path) == results.source_hash(root) == results.code_version()["source"]
+  (tmp_path / "envs" / "notes.txt").write_text("not code")
+  assert results.source_hash(tmp_path) == results.source_hash(root)
+  path = tmp_path / "algos" / "core.py"
+  path.write_text(path.read_text() + "\n")
+  assert results.source_hash(tmp_path) != results.source_hash(root)

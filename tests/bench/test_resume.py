@@ -8,6 +8,8 @@ import sys
 import time
 from pathlib import Path
 
+from bench import results
+
 ARGS = ["-m", "bench", "train", "--algo", "a2c", "--tasks", "reacher-2",
         "--backend", "mujoco", "--seeds", "2", "--episodes", "24", "--no-progress"]
 
@@ -50,6 +52,7 @@ def test_sigkill_then_resume_gives_the_same_curves(tmp_path):
   [timing] = [json.loads(p.read_text())["timing"] for p in killed.glob("*.json")]
   assert timing["sessions"] == 2 and timing["wall_s"] > timing["this_session_s"] > 0
   assert 0 < timing["chunks_this_session"] < 12 and len(timing["commits"]) == 1
+  assert timing["sources"] == [results.source_hash()]
 
   # Resuming a finished run (as `bench run --resume` does for every family) trains nothing again.
   before = {p: p.stat().st_mtime_ns for p in killed.glob("*.json")}
