@@ -85,10 +85,10 @@ def _slices(model: mujoco.MjModel, tasks) -> list[tuple[slice, slice]]:
     for field in ("timestep", "integrator", "gravity", "solver", "iterations", "tolerance", "cone"):
       if not np.array_equal(getattr(model.opt, field), getattr(own.opt, field)):
         raise ValueError(f"{task.name}: its <option> {field} differs from the shared world's (the first task's)")
-  # reset concatenates the tasks' qpos in task order: the slices must tile qpos and ctrl so.
-  if [sl.start for sl, _ in out] != list(np.cumsum([0] + [sl.stop - sl.start for sl, _ in out])[:-1]) \
-     or out[-1][0].stop != model.nq:
-    raise ValueError("the tasks' joints do not follow one another in the shared world's qpos")
+  # reset and step concatenate the tasks' qpos and ctrl in task order: the slices must tile them so.
+  for k, (name, size) in enumerate((("joints", model.nq), ("actuators", model.nu))):
+    if [s[k].start for s in out] != [0] + [s[k].stop for s in out[:-1]] or out[-1][k].stop != size:
+      raise ValueError(f"the tasks' {name} do not follow one another in the shared world")
   return out
 
 
@@ -123,9 +123,7 @@ class SharedWorld:
 
   def step(self, joint, states: tuple[State, ...], actions) -> tuple[object, tuple[State, ...]]:
     """One control step of every task: `actions` holds one action per task."""
-    ctrl = jnp.zeros(self.mj_model.nu)
-    for task, (_, c), action in zip(self.tasks, self.slices, actions, strict=True):
-      ctrl = ctrl.at[c].set(checked_action(task, action))
+    ctrl = jnp.concatenate([checked_action(t, a) for t, a in zip(self.tasks, actions, strict=True)])
     joint = self.physics.step(joint, ctrl)
     return joint, tuple(advance(t, s, (), q, v)
                         for t, s, (q, v) in zip(self.tasks, states, self._split(joint), strict=True))

@@ -107,6 +107,11 @@ def test_a_shared_world_refuses_what_it_cannot_hold():
   joint, states = world.reset((jax.random.key(0), jax.random.key(1)))
   with pytest.raises(ValueError, match=r"reacher-3: step expects a float action of shape \(3,\)"):
     world.step(joint, states, (jnp.zeros(2), jnp.zeros(2)))
+  # reset and step concatenate the tasks' qpos and ctrl in task order, so a model whose tasks lie
+  # in another order is refused rather than fed the wrong arm's controls.
+  tasks = _tasks("reacher")
+  with pytest.raises(ValueError, match="joints do not follow one another"):
+    world_mod._slices(world_mod.joint_model(tasks), tasks[::-1])
 
 
 @pytest.mark.parametrize("family", ["insert", "grasp"])
