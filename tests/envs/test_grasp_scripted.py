@@ -2,7 +2,8 @@
 the goal on MuJoCo C, through the task's own success test (`held` and the goal radius).
 
 Nothing learned reaches 10% success on Grasp in 5000 episodes (results/REPRODUCTION.md), so this is
-the evidence that the task, its contacts and its success test allow a success at all. It also
+the evidence that the task, its contacts and its success test allow a success at all (envs/README.md
+on why learners miss it). It also
 measures how little room the episode leaves: the arm's top speed is about 2 rad/s (gear 0.1 N*m
 against damping 0.05 N*m*s/rad), it starts pointing away from the ball, and the script, which
 knows the state exactly, succeeds 179 to 200 control steps into the 200 (seeds 0 to 4: 3 of 5 on
