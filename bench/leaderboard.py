@@ -80,10 +80,9 @@ def contrast_cis(terms, alphas, seed: int = 0) -> tuple[float, list[tuple[float,
   [(coef, x, ids)], all read from one bootstrap over seeds. Terms with equal `ids` (`seed_ids`:
   the same seeds, in one order) are resampled together, seed by seed: a seed gives every
   algorithm of a job, and every job of one --seed, task list and episodes per update, the same
-  random numbers
-  (algos/train.py), so their scores are paired and their correlation must stay in the
-  resamples (resampled apart, a positive one widens the interval and a negative one narrows it
-  below its level). A term without ids is resampled on its own. Each interval is the expanded
+  random numbers (algos/train.py), so their scores are paired and their correlation must stay in
+  the resamples (resampled apart, a positive one widens the interval and a negative one narrows
+  it below its level). A term without ids is resampled on its own. Each interval is the expanded
   percentile one at the smallest sample's size (`expanded_tail`)."""
   rng = np.random.default_rng(seed)
   est, boot, draws = 0.0, np.zeros(BOOTSTRAP), {}
