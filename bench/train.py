@@ -94,10 +94,14 @@ def train(job: Job, out_dir: Path = results.ROOT / "runs", checkpoint_dir: Path 
     logs = list(logs)
     earlier = {k: meta.get(k, v) for k, v in earlier.items()}
     print(f"resumed {job.run_id} at update {meta['chunks_done'] * chunk} of {n_chunks * chunk}")
-    if earlier["sources"] and source != earlier["sources"][-1]:
-      print(f"note: the checkpoint was written by other code (source {earlier['sources'][-1]}, commit "
-            f"{earlier['commits'][-1]}), this is source {source}, commit {commit}; the run records both "
-            "(a change to algos/ or envs/ in between makes it a mixed run)")
+    if earlier["sources"]:
+      changed, was = source != earlier["sources"][-1], earlier["sources"][-1]
+    else:   # a checkpoint from before "sources": its commit is all there is to compare
+      changed, was = bool(earlier["commits"]) and commit != earlier["commits"][-1], "not recorded"
+    if changed:
+      print(f"note: the checkpoint was written by other code (source {was}, commit {earlier['commits'][-1]}), "
+            f"this is source {source}, commit {commit}; the run records both (a change to algos/ or envs/ "
+            "in between makes it a mixed run)")
   resumed_at = len(logs)
   commits = list(dict.fromkeys(earlier["commits"] + [commit]))
   sources = list(dict.fromkeys(earlier["sources"] + [source]))

@@ -8,6 +8,8 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
+
 from bench import results
 
 ARGS = ["-m", "bench", "train", "--algo", "a2c", "--tasks", "reacher-2",
@@ -42,17 +44,24 @@ def test_sigkill_then_resume_gives_the_same_curves(tmp_path):
   assert proc.returncode == -signal.SIGKILL, "the run finished before it could be killed"
   assert not killed.exists() or not any(killed.glob("*.json"))   # no partial results file
 
+  # As if other code had written the checkpoint: the resumed run says so and records both.
+  [ckpt] = ckpts.glob("*.npz")
+  with np.load(ckpt) as f:
+    arrays = dict(f)
+  arrays["meta"] = json.dumps({**json.loads(str(arrays["meta"])), "sources": ["0123456789ab"]})
+  with open(ckpt, "wb") as f:
+    np.savez(f, **arrays)
   proc = train(killed, "--checkpoint-dir", str(ckpts), "--resume")
   out = proc.communicate(timeout=600)[0]
   assert proc.returncode == 0, out
-  assert "resumed" in out
+  assert "resumed" in out and "written by other code (source 0123456789ab" in out, out
   assert curves(killed) == curves(straight)
   assert not any(ckpts.glob("*.npz"))  # a finished run removes its checkpoint
   # The timing covers both sessions, not the last one alone, and names the code that ran.
   [timing] = [json.loads(p.read_text())["timing"] for p in killed.glob("*.json")]
   assert timing["sessions"] == 2 and timing["wall_s"] > timing["this_session_s"] > 0
   assert 0 < timing["chunks_this_session"] < 12 and len(timing["commits"]) == 1
-  assert timing["sources"] == [results.source_hash()]
+  assert timing["sources"] == ["0123456789ab", results.source_hash()]
 
   # Resuming a finished run (as `bench run --resume` does for every family) trains nothing again.
   before = {p: p.stat().st_mtime_ns for p in killed.glob("*.json")}
