@@ -87,7 +87,8 @@ def train(job: Job, out_dir: Path = results.ROOT / "runs", checkpoint_dir: Path 
   # What a resumed checkpoint ran before. "sources" (results.source_hash) names the code where the
   # commit cannot (the GPU machine's copy has a stale .git); checkpoints before it lack it.
   earlier = {"wall_s": 0.0, "sessions": 0, "commits": [], "sources": []}
-  commit, source = results.code_version()["commit"], results.code_version()["source"]
+  version = results.code_version()
+  commit, source = version["commit"], version["source"]
   if resume and ckpt.exists():
     abstract = jax.eval_shape(trainer.run_chunk, state)[1]
     state, logs, meta = checkpoint.load(ckpt, state, lambda n: [abstract] * n)

@@ -37,7 +37,8 @@ def wrap(x):
 
 
 def forward(q, length):
-  """The tip (x, y) and heading of a planar chain of equal links (envs.arm.ArmSpec.tip_pose)."""
+  """The tip (x, y) and heading of a planar chain of equal links: envs.arm.ArmSpec.tip_pose in
+  numpy, since the planner calls it some 10^5 times (the test checks the two agree)."""
   heading = np.cumsum(q)
   return length * np.array([np.cos(heading).sum(), np.sin(heading).sum()]), heading[-1]
 
@@ -66,7 +67,7 @@ def plan(spec, q_start):
     for elbow in (1, -1):
       q0 = np.array([-elbow * 0.8] + [elbow * 1.6 / (n - 1)] * (n - 1))
       if heading is None:   # the tip BACK behind the ball along the last link: solve the point
-        q_grasp, err = _two_link_grasp(ball, length, elbow)
+        q_grasp, err = _two_link_grasp(ball, length, elbow), 0.0   # closed form: exact
         h = forward(q_grasp, length)[1]
       else:
         h = heading
@@ -87,7 +88,7 @@ def _two_link_grasp(ball, length, elbow):
   r = np.linalg.norm(ball)
   q2 = elbow * np.arccos((r ** 2 - l1 ** 2 - l2 ** 2) / (2 * l1 * l2))
   q1 = np.arctan2(ball[1], ball[0]) - np.arctan2(l2 * np.sin(q2), l1 + l2 * np.cos(q2))
-  return np.array([q1, q2]), 0.0
+  return np.array([q1, q2])
 
 
 def scripted_episode(task: str, seed: int) -> int | None:
@@ -99,6 +100,8 @@ def scripted_episode(task: str, seed: int) -> int | None:
   qpos, qvel = (np.asarray(x) for x in spec.initial_state(jax.random.key(seed)))
   data.qpos[:], data.qvel[:] = qpos, qvel
   q_grasp, q_pre = plan(spec, qpos[:n])
+  for pose in (q_grasp, q_pre):   # the planner's kinematics are the task's
+    np.testing.assert_allclose(forward(pose, spec.arm.link_length)[0], spec.arm.tip_pose(pose)[0], atol=1e-6)
   q_fold = np.r_[q_pre[0], np.sign(q_pre[1]) * 2.3, np.zeros(n - 2)]
   phase, since = "fold", 0
   for step in range(spec.episode_length):
