@@ -86,7 +86,10 @@ def train(job: Job, out_dir: Path = results.ROOT / "runs", checkpoint_dir: Path 
   compile_s = None
   # What a resumed checkpoint ran before. "sources" (results.source_hash) names the code where the
   # commit cannot (the GPU machine's copy has a stale .git); checkpoints before it lack it.
-  earlier = {"wall_s": 0.0, "sessions": 0, "commits": [], "sources": []}
+  # "cards" names each session's device (results.device_name), one entry per session, since a
+  # resumed run can move between cards (an H200 lease, then an H100) and the run's "device" is the
+  # last session's alone; sessions from before it are "not recorded".
+  earlier = {"wall_s": 0.0, "sessions": 0, "commits": [], "sources": [], "cards": []}
   version = results.code_version()
   commit, source = version["commit"], version["source"]
   if resume and ckpt.exists():
@@ -106,6 +109,8 @@ def train(job: Job, out_dir: Path = results.ROOT / "runs", checkpoint_dir: Path 
   resumed_at = len(logs)
   commits = list(dict.fromkeys(earlier["commits"] + [commit]))
   sources = list(dict.fromkeys(earlier["sources"] + [source]))
+  cards = (["not recorded"] * (earlier["sessions"] - len(earlier["cards"])) + earlier["cards"]
+           + [results.device_name()])
   bar = _progress_bar(job, total=n_chunks * chunk, initial=len(logs) * chunk, enabled=progress)
   while len(logs) < n_chunks:
     t0 = time.perf_counter()
@@ -118,7 +123,7 @@ def train(job: Job, out_dir: Path = results.ROOT / "runs", checkpoint_dir: Path 
     bar.update(chunk)
     if len(logs) < n_chunks:   # every run can be resumed after a kill (--resume)
       checkpoint.save(ckpt, state, logs, {"chunks_done": len(logs), "run_id": job.run_id, "commits": commits,
-                                          "sources": sources, "sessions": earlier["sessions"] + 1,
+                                          "sources": sources, "cards": cards, "sessions": earlier["sessions"] + 1,
                                           "wall_s": earlier["wall_s"] + time.perf_counter() - started})
   bar.close()
   failure = np.asarray(state.failure)   # [seeds, algos]
@@ -128,7 +133,7 @@ def train(job: Job, out_dir: Path = results.ROOT / "runs", checkpoint_dir: Path 
   timing = {"wall_s": round(earlier["wall_s"] + session, 2), "sessions": earlier["sessions"] + 1,
             "this_session_s": round(session, 2), "chunks_this_session": len(logs) - resumed_at,
             "first_chunk_with_compile_s": round(compile_s or 0.0, 2), "commits": commits,
-            "sources": sources}
+            "sources": sources, "cards": cards}
   paths = _write(job, trainer, logs, failure, state.params, timing, out_dir)
   if ckpt.exists() and len(logs) == n_chunks:
     ckpt.unlink()

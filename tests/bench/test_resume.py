@@ -48,7 +48,11 @@ def test_sigkill_then_resume_gives_the_same_curves(tmp_path):
   [ckpt] = ckpts.glob("*.npz")
   with np.load(ckpt) as f:
     arrays = dict(f)
-  arrays["meta"] = json.dumps({**json.loads(str(arrays["meta"])), "sources": ["0123456789ab"]})
+  # ... and from before checkpoints named each session's card ("cards").
+  meta = json.loads(str(arrays["meta"]))
+  assert meta["cards"] == [results.device_name()] * meta["sessions"]
+  del meta["cards"]
+  arrays["meta"] = json.dumps({**meta, "sources": ["0123456789ab"]})
   with open(ckpt, "wb") as f:
     np.savez(f, **arrays)
   proc = train(killed, "--checkpoint-dir", str(ckpts), "--resume")
@@ -62,6 +66,7 @@ def test_sigkill_then_resume_gives_the_same_curves(tmp_path):
   assert timing["sessions"] == 2 and timing["wall_s"] > timing["this_session_s"] > 0
   assert 0 < timing["chunks_this_session"] < 12 and len(timing["commits"]) == 1
   assert timing["sources"] == ["0123456789ab", results.source_hash()]
+  assert timing["cards"] == ["not recorded", results.device_name()]
 
   # Resuming a finished run (as `bench run --resume` does for every family) trains nothing again.
   before = {p: p.stat().st_mtime_ns for p in killed.glob("*.json")}
@@ -79,5 +84,8 @@ def test_a_checkpoint_that_does_not_fit_the_run_is_refused_in_words(tmp_path):
   checkpoint.save(path, {"w": jnp.zeros((2, 3))}, [], {"chunks_done": 0})
   state, _, meta = checkpoint.load(path, {"w": jnp.ones((2, 3))}, lambda n: [])
   assert meta["chunks_done"] == 0 and float(state["w"].sum()) == 0.0
+  import zipfile
+  with zipfile.ZipFile(path) as f:   # compressed, so that a long run's checkpoint can be committed
+    assert {i.compress_type for i in f.infolist()} == {zipfile.ZIP_DEFLATED}
   with pytest.raises(ValueError, match="does not fit this run.*another version of linkarm"):
     checkpoint.load(path, {"w": jnp.ones((2, 4))}, lambda n: [])
