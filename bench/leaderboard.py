@@ -198,6 +198,13 @@ def is_alpha_variant(run: dict) -> bool:
   return run["algo"] == "mtac" and _whole_family(run) and set(hyperparameters_off_default(run)) <= {"alpha"}
 
 
+def run_cards(run: dict) -> str:
+  """The devices a run trained on, in order ("NVIDIA H200 + NVIDIA H100 80GB HBM3"): a resumed run
+  names each session's card (timing.cards); a run without them, its one device."""
+  cards = run.get("timing", {}).get("cards") or [run["device"]]
+  return " + ".join(dict.fromkeys(cards))
+
+
 def algo_label(run: dict) -> str:
   """The algorithm's name, with every setting off the default ("mtac (alpha 0.25)") and the tasks
   when a multi-task algorithm did not train its whole family: runs of different experiments never
@@ -262,7 +269,7 @@ def task_row(run: dict, task: str) -> dict:
       "return": float(fr.mean()), "return_ci": bootstrap_ci(fr), "return_seeds": fr,
       "to50": episodes_to(episodes, mean_curve, 0.5), "to90": episodes_to(episodes, mean_curve, 0.9),
       "auc": float(auc.mean()),   # the same per-seed areas that REPRODUCTION.md's CIs resample
-      "device": run["device"], "nonfinite": len(run.get("nonfinite", [])),
+      "device": run_cards(run), "nonfinite": len(run.get("nonfinite", [])),
       "per_update": run["config"].get("num_envs", 1),
       "versions": f"jax {run['versions'].get('jax', '?')}, mujoco {run['versions'].get('mujoco', '?')}",
   }

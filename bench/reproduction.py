@@ -269,7 +269,7 @@ def render(runs) -> str:
     lines += ["No full runs yet: every claim is unmeasured.", ""]
   for backend in backends:
     indexes = _indexes(runs, backend)
-    devices = sorted({run["device"] for idx in indexes.values() for _, run in idx.values()})
+    devices = sorted({leaderboard.run_cards(run) for idx in indexes.values() for _, run in idx.values()})
     lines += [f"## Backend `{backend}` ({', '.join(devices)})", "",
               "| claim | measured | verdict | protocol |", "|---|---|---|---|"]
     judged = [claims(idx) for idx in indexes.values()]

@@ -480,3 +480,12 @@ def test_source_hash_names_the_code_on_any_copy(tmp_path):
   path = tmp_path / "algos" / "core.py"
   path.write_text(path.read_text() + "\n")
   assert results.source_hash(tmp_path) != results.source_hash(root)
+
+
+def test_a_run_resumed_on_other_cards_names_them_all():
+  """A GPU study resumed over leases trains on whatever card each lease had: its leaderboard row
+  names every card in order (timing.cards), not only the last session's device."""
+  run = {**fake_run("a2c"), "device": "NVIDIA H100 80GB HBM3",
+         "timing": {"cards": ["not recorded", "NVIDIA H200", "NVIDIA H200", "NVIDIA H100 80GB HBM3"]}}
+  assert leaderboard.task_row(run, "reacher-2")["device"] == "not recorded + NVIDIA H200 + NVIDIA H100 80GB HBM3"
+  assert leaderboard.task_row(fake_run("a2c"), "reacher-2")["device"] == "cpu-2cores"   # runs from before cards
