@@ -95,13 +95,18 @@ def contrast_cis(terms, alphas, seed: int = 0) -> tuple[float, list[tuple[float,
       draws[key] = rng.integers(0, len(x), (BOOTSTRAP, len(x)))
     est += coef * x.mean()
     boot += coef * x[draws[key]].mean(axis=1)
-  n = min(len(np.asarray(t[1])) for t in terms)
+  n = smallest_sample(terms)
   cis = []
   for alpha in alphas:
     tail = 100 * expanded_tail(n, alpha)
     lo, hi = np.percentile(boot, [tail, 100 - tail])
     cis.append((float(lo), float(hi)))
   return float(est), cis
+
+
+def smallest_sample(terms) -> int:
+  """The fewest seeds of any term of a contrast: the size its intervals are expanded for."""
+  return min(len(np.asarray(t[1])) for t in terms)
 
 
 def term(coef: float, row: dict, score: str) -> tuple:

@@ -84,7 +84,7 @@ def _tested(parts) -> tuple[str, str]:
     est, [(lo, hi), (_, hi_k)] = leaderboard.contrast_cis(terms, (0.05, 0.05 / len(parts)))
     floor = 0.0 if kind == "greater" else -kind[1]
     # One seed has no spread to bootstrap: its interval is a point, which would settle anything.
-    one_seed = min(len(np.asarray(t[1])) for t in terms) < 2
+    one_seed = leaderboard.smallest_sample(terms) < 2
     state = ("within noise" if one_seed else "borne out" if lo > floor
              else "contradicted" if hi_k < floor else "within noise")
     states.append(state)
