@@ -31,11 +31,13 @@ def make(mj_model, frame_skip: int) -> Physics:
 
   warp.config.quiet = True   # no line per kernel module loaded
   # On an H100 the first capture of a new model's graph (insert-2, after the Reacher tasks in one
-  # process) failed with "Warp error: unknown stream": Warp keeps one registry entry per CUDA
-  # stream, and a `warp.Stream` wrapper of XLA's stream left over from an earlier capture erases
-  # it when the garbage collector frees the wrapper mid-capture (warp/_src/context.py Stream.__del__,
-  # warp/native/warp.cu). Collecting here, outside any traced call, frees such wrappers at a safe
-  # moment. A likely cause, not yet confirmed on the GPU.
+  # process) failed with "Warp error: unknown stream". warp-lang 1.20's FFI wraps XLA's stream in a
+  # new `warp.Stream` on every call it does not replay from a cached graph; Warp's stream registry
+  # (warp/native/warp.cu, wp_cuda_stream_register) is keyed by the raw CUDA stream with no count,
+  # and any older wrapper's Stream.__del__ erases that entry. An older wrapper freed late (by the
+  # garbage collector, between the new wrapper's registration and the capture) leaves the live one
+  # unknown. Collecting here, outside any traced call, frees such wrappers at a safe moment. A likely
+  # cause, read from Warp's source, not yet confirmed on the GPU.
   gc.collect()
 
   model = mjx.put_model(mj_model, impl="warp")
