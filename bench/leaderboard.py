@@ -20,6 +20,7 @@ import scipy.stats
 import algos
 import envs
 from bench import results
+from bench.cli import UsageError
 
 FINAL_FRACTION = 0.1
 BOOTSTRAP = 10000   # resamples; the expanded interval at 5 seeds reads the 0.1% and 99.9% points
@@ -527,9 +528,20 @@ def add_parser(sub):
   p.set_defaults(run=main)
 
 
+def results_root(path: str) -> Path:
+  """--results, refused in words when it holds no results (a mistyped path would otherwise give
+  an empty leaderboard, written there, and exit 0)."""
+  root = Path(path)
+  if not (root / "runs").is_dir() and not (root / "speed").is_dir():
+    raise UsageError(f"{root} holds no results (no runs/ or speed/ folder); give --results the folder "
+                     "that `bench train --out <folder>/runs` and `bench speed --out <folder>/speed` wrote into "
+                     f"(default: {results.ROOT})")
+  return root
+
+
 def main(args: argparse.Namespace) -> None:
   from bench import reproduction
-  root = Path(args.results)
+  root = results_root(args.results)
   left_out: list[str] = []
   runs = load_runs(root, left_out)
   board = render(root, runs, left_out)

@@ -216,7 +216,7 @@ def most_seeded(runs: list[dict]) -> list[dict]:
 
 
 def main(args: argparse.Namespace) -> None:
-  root = Path(args.results)
+  root = leaderboard.results_root(args.results)
   runs = most_seeded(leaderboard.load_runs(root))
   out = root / "plots"
   paths = (family_curves(runs, out) + alpha_sweep(runs, out) + backend_comparison(runs, out)

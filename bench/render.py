@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import argparse
 import io
-import re
 from pathlib import Path
 
 import imageio.v2 as imageio
@@ -46,11 +45,21 @@ def policy_from_run(run_path: Path, task: str):
   return jax.jit(lambda obs: jnp.clip(algo.policy(params, i, obs)[0], -1, 1))
 
 
+def offscreen_renderer(model: mujoco.MjModel, size: int) -> mujoco.Renderer:
+  """mujoco's offscreen renderer; a machine without GL is told how to get one. Only the
+  construction is guarded: an error later, in the policy or the env, is a bug and shows whole."""
+  try:
+    return mujoco.Renderer(model, size, size)
+  except Exception as e:   # mujoco raises several types here (a GL error, an AttributeError, ...)
+    raise UsageError(f"offscreen rendering failed ({type(e).__name__}: {e}); on a machine without a GPU "
+                     "install OSMesa (apt-get install libosmesa6) or set MUJOCO_GL (egl, osmesa)") from None
+
+
 def frames(task: str, policy, steps: int, size: int, seed: int):
   env = envs.make(task, backend="mujoco")
   model = env.mj_model
   data = mujoco.MjData(model)
-  renderer = mujoco.Renderer(model, size, size)
+  renderer = offscreen_renderer(model, size)
   state = env.reset(jax.random.key(seed))
   step = jax.jit(env.step)
   key = jax.random.key(seed + 1)
@@ -79,7 +88,8 @@ def add_parser(sub):
   p.add_argument("--size", type=positive_int, default=320, help=f"pixels, at most {MAX_SIZE}")
   p.add_argument("--seed", type=int, default=0)
   p.add_argument("--png", action="store_true", help="write only the first frame, as a PNG")
-  p.add_argument("--out", default=None, help="default: results/videos/<task>.gif")
+  p.add_argument("--out", default=None,
+                 help="default: results/videos/<task>[_<run-id>].gif, or .png with --png")
   p.set_defaults(run=main)
 
 
@@ -90,13 +100,7 @@ def main(args: argparse.Namespace) -> None:
   if args.size > MAX_SIZE:
     raise UsageError(f"--size {args.size} is larger than the scenes' offscreen framebuffer ({MAX_SIZE} pixels, "
                      "<visual><global offwidth> in envs/arm.py); use at most that")
-  try:
-    images = frames(args.task, policy, steps, args.size, args.seed)
-  except Exception as e:   # no GL: say how to get one
-    if "GL" in type(e).__name__ or re.search(r"\b(e?gl|opengl|osmesa|glfw)\b", str(e).lower()) or isinstance(e, (AttributeError, TypeError)):
-      raise UsageError(f"offscreen rendering failed ({e}); on a machine without a GPU install "
-                       "OSMesa (apt-get install libosmesa6) or set MUJOCO_GL") from None
-    raise
+  images = frames(args.task, policy, steps, args.size, args.seed)
   suffix = ".png" if args.png else ".gif"
   out = Path(args.out or results.ROOT / "videos" / f"{args.task}{'_' + Path(args.run_file).stem if args.run_file else ''}{suffix}")
   buffer = io.BytesIO()

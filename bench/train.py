@@ -75,13 +75,16 @@ def train(job: Job, out_dir: Path = results.ROOT / "runs", checkpoint_dir: Path 
   # As few chunks of at most cfg.chunk updates as cover the run, all of one size (one compiled
   # program); the last chunk overshoots by less than one update per chunk, and the overshoot
   # is cut from the logs.
+  ckpt = (checkpoint_dir or Path(out_dir).parent / "checkpoints") / f"{job.run_id}.npz"
+  if not resume and ckpt.exists():   # starting over would overwrite it after the first chunk
+    raise UsageError(f"{ckpt} holds this run cut short: pass --resume to continue it from there, "
+                     "or delete the file to start the run over")
   n_chunks = -(-cfg.updates // cfg.chunk)
   chunk = -(-cfg.updates // n_chunks)
   trainer = Trainer(dataclasses.replace(cfg, chunk=chunk), job.algos, job.tasks, job.backend, job.devices,
                     share_world=job.share_world)
   state = trainer.init(jax.random.key(job.seed))
   logs: list = []
-  ckpt = (checkpoint_dir or Path(out_dir).parent / "checkpoints") / f"{job.run_id}.npz"
   started = time.perf_counter()
   compile_s = None
   # What a resumed checkpoint ran before. "sources" (results.source_hash) names the code where the
@@ -296,9 +299,14 @@ def config_from_args(args, **defaults) -> tuple[Config, dict]:
   values = dict(defaults)
   if args.config:
     try:
-      values.update(json.loads(Path(args.config).read_text()))
+      given = json.loads(Path(args.config).read_text())
     except (OSError, json.JSONDecodeError) as e:
       raise UsageError(f"cannot read config file {args.config}: {e}") from None
+    if not isinstance(given, dict):
+      raise UsageError(f"config file {args.config} holds a JSON {type(given).__name__}; it must hold one object "
+                       f"of Config fields, e.g. {{\"chunk\": 50}} (fields: "
+                       f"{', '.join(f.name for f in dataclasses.fields(Config))})")
+    values.update(given)
   for field in ("seeds", "episodes", "num_envs", "alpha"):
     if getattr(args, field) is not None:
       values[field] = getattr(args, field)

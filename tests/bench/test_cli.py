@@ -47,6 +47,8 @@ BAD = [
     (["render", "--task", "reacher-2", "--steps", "0"], "must be a positive integer"),
     (["render", "--task", "reacher-2", "--size", "-5"], "must be a positive integer"),
     (["render", "--task", "reacher-2", "--size", "641"], "offscreen framebuffer (640 pixels"),
+    (["leaderboard"], "holds no results (no runs/ or speed/ folder)"),
+    (["plot"], "holds no results (no runs/ or speed/ folder)"),
 ]
 
 
@@ -67,6 +69,8 @@ def test_bad_arguments_get_one_line_and_exit_2(argv, message, capsys, tmp_path):
     ({"kl_coef": 0.1}, "kl_coef, given for the job, is read by distral-1col, distral-2col only, and "
                        "--algo mtac trains none of them"),
     ({"clip": 0.1}, "unknown config key(s) ['clip']; valid keys: episodes"),
+    ([{"chunk": 50}], "holds a JSON list; it must hold one object of Config fields"),
+    ("chunk", "holds a JSON str; it must hold one object of Config fields"),
 ])
 def test_bad_config_files(config, message, capsys, tmp_path):
   path = tmp_path / "config.json"
@@ -135,10 +139,11 @@ def test_envs_command_lists_nine_tasks_and_one_padded_size_per_family(capsys):
   assert "mjx" in out and "available" in out
 
 
-def test_a_library_value_error_is_shown_whole_not_as_bad_input(monkeypatch):
+def test_a_library_value_error_is_shown_whole_not_as_bad_input(monkeypatch, tmp_path):
   """A ValueError from JAX or NumPy deep in a run is a bug: its traceback, not a one-line 'error:'."""
   import numpy as np
   from bench import leaderboard
   monkeypatch.setattr(leaderboard, "render", lambda *a: np.zeros(2).reshape(3))   # numpy raises
   with pytest.raises(ValueError, match="reshape"):
-    main(["leaderboard", "--results", "/nonexistent"])
+    (tmp_path / "runs").mkdir()
+    main(["leaderboard", "--results", str(tmp_path)])

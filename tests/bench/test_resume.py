@@ -44,8 +44,15 @@ def test_sigkill_then_resume_gives_the_same_curves(tmp_path):
   assert proc.returncode == -signal.SIGKILL, "the run finished before it could be killed"
   assert not killed.exists() or not any(killed.glob("*.json"))   # no partial results file
 
-  # As if other code had written the checkpoint: the resumed run says so and records both.
+  # Without --resume the run refuses to start over on top of the checkpoint, and leaves it be.
   [ckpt] = ckpts.glob("*.npz")
+  written = ckpt.read_bytes()
+  proc = train(killed, "--checkpoint-dir", str(ckpts))
+  out = proc.communicate(timeout=600)[0]
+  assert proc.returncode == 2 and "pass --resume" in out and "Traceback" not in out, out
+  assert ckpt.read_bytes() == written
+
+  # As if other code had written the checkpoint: the resumed run says so and records both.
   with np.load(ckpt) as f:
     arrays = dict(f)
   # ... and from before checkpoints named each session's card ("cards").
