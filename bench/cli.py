@@ -21,7 +21,7 @@ def parse_list(text: str, valid, what: str = "name") -> list[str]:
 def refuse_repeats(items, what: str) -> None:
   repeated = sorted({x for x in items if items.count(x) > 1})
   if repeated:
-    raise UsageError(f"{what}(s) {', '.join(repeated)} listed more than once")
+    raise UsageError(f"{what}(s) {', '.join(map(str, repeated))} listed more than once")
 
 
 def positive_int(text: str) -> int:

@@ -31,7 +31,7 @@ import algos
 import envs
 from envs.arm import FRAME_SKIP
 from bench import results
-from bench.cli import parse_list, positive_int
+from bench.cli import parse_list, positive_int, refuse_repeats
 
 DEFAULT_BATCHES = "1,64,1024,16384,131072"
 
@@ -209,18 +209,29 @@ def main(args: argparse.Namespace) -> None:
     batches = [0]
   if min(batches) <= 0:
     raise ValueError(f"--batch must be a comma list of positive integers, got {args.batch!r}")
+  refuse_repeats(batches, "batch size")
   out = Path(args.out) / results.card_slug()
   if args.train:
     fuse_choices = parse_list(args.fuse_tasks, tuple(FUSE), "--fuse-tasks choice")
     algo_names = parse_list(args.algo, tuple(algos.ALGOS), "algorithm")
+    families = parse_list(args.families, tuple(envs.FAMILIES), "family")
+    programs = ["+".join(algo_names)] if args.together else algo_names   # the rows' "algo"
     for backend in backends:
-      rows = []
-      for family in parse_list(args.families, tuple(envs.FAMILIES), "family"):
+      path, rows = out / f"train_{backend}.json", []
+      measured = {_POINT["train"](r) for r in results.mergeable_rows(path, "speed", results.provenance())
+                  } if args.resume else set()
+      for family in families:
         for b in batches:
           for fuse in fuse_choices:
+            points = [_POINT["train"]({"family": family, "algo": a, "num_envs": b, "seeds": args.seeds, **FUSE[fuse]})
+                      for a in programs]
+            if all(point in measured for point in points):
+              print(f"train {family:<8} {backend:<12} E={b:<7} seeds={args.seeds:<4} fuse-tasks={fuse}: "
+                    "measured already (--resume)", flush=True)
+              continue
             rows += measure_training(family, backend, b, args.updates, algo_names, args.seeds, args.together, **FUSE[fuse])
-          path = write_merged(out / f"train_{backend}.json", rows, complete=False, mode="train")
-      print(f"wrote {write_merged(path, rows, complete=True, mode='train')}")
+            write_merged(path, rows, complete=False, mode="train")   # a call cut short keeps what it measured
+      print(f"wrote {write_merged(path, rows, complete=True, mode='train')}" if rows else f"{backend}: nothing measured")
     return
   for backend in backends:
     path, rows = out / f"{backend}.json", []

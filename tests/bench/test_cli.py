@@ -38,6 +38,7 @@ BAD = [
     (["run", "--backend", "physx"], "valid backends"),
     (["run", "--seeds", "0", "--no-speed"], "must be a positive integer"),
     (["speed", "--batch", "0"], "positive integers"),
+    (["speed", "--batch", "64,1,64"], "batch size(s) 64 listed more than once"),
     (["speed", "--backend", "nope"], "valid: mujoco, mjx"),
     (["parity", "--tasks", "grasp-1"], "valid"),
     (["speed", "--steps", "0"], "must be a positive integer"),

@@ -443,6 +443,15 @@ def test_training_speed_of_algorithms_trained_together_at_several_seeds(tmp_path
   table = "\n".join(leaderboard.speed_tables(leaderboard.load_speed(tmp_path)))
   for stepped in ("apart", "one scan", "one world"):
     assert f"| reacher | a2c+mtac | 1 | 2 | {stepped} |" in table
+  # --resume skips the points the file holds and leaves it be.
+  written = path.read_bytes()
+  capsys.readouterr()
+  assert main(["speed", "--train", "--backend", "mujoco", "--families", "reacher", "--batch", "1",
+               "--updates", "1", "--algo", "a2c,mtac", "--seeds", "2", "--together", "--fuse-tasks", "off,on,world",
+               "--out", str(tmp_path / "speed"), "--resume"]) == 0
+  out = capsys.readouterr().out
+  assert out.count("measured already (--resume)") == 3 and "mujoco: nothing measured" in out, out
+  assert path.read_bytes() == written
 
 
 def test_a_world_gone_non_finite_counts_once_and_invalidates_the_point(monkeypatch):
