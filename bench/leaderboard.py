@@ -211,6 +211,12 @@ def run_cards(run: dict) -> str:
   return " + ".join(dict.fromkeys(cards))
 
 
+def backend_label(run: dict) -> str:
+  """The backend as rows, rankings and figures name it: a run whose tasks shared one physics world
+  (envs/world.py) is its own row, since its contact physics differs at the solver's tolerance."""
+  return run["backend"] + (" (one world)" if run.get("share_world") else "")
+
+
 def algo_label(run: dict) -> str:
   """The algorithm's name, with every setting off the default ("mtac (alpha 0.25)") and the tasks
   when a multi-task algorithm did not train its whole family: runs of different experiments never
@@ -264,8 +270,7 @@ def task_row(run: dict, task: str) -> dict:
   with_return = seed_ids(run, [i for i, c in enumerate(run["curves"][task]["return"]) if not frozen_before_first_point(c)])
   return {
       "family": run.get("family") or "mixed", "task": task, "algo": algo_label(run),
-      # A run whose tasks shared one physics world (envs/world.py) is its own row and ranking.
-      "backend": run["backend"] + (" (one world)" if run.get("share_world") else ""),
+      "backend": backend_label(run),
       "alpha": run_alpha(run), "paper": is_paper_algorithm(run), "sweep": is_alpha_variant(run),
       "seeds": success.shape[0], "episodes": int(episodes[-1]),   # the success columns' seeds
       "success": float(fs.mean()), "success_ci": bootstrap_ci(fs), "success_iqm": iqm(fs),

@@ -75,8 +75,7 @@ def _success_row(lines, title: str, path: Path) -> Path:
       axes[0, j].set_xlabel("episodes")
   axes[0, 0].set_ylabel("success rate")
   axes[0, 0].legend(fontsize=8)
-  seeds = sorted({_seed_count(r) for r, _, _ in lines})
-  fig.suptitle(f"{title}, {'/'.join(map(str, seeds))} seeds, mean and 95% band")
+  fig.suptitle(f"{title}, {_seeds(r for r, _, _ in lines)} seeds, mean and 95% band")
   fig.tight_layout(rect=(0, 0, 1, 0.93))   # room for the title above the panels' own
   return _save(fig, path)
 
@@ -93,13 +92,22 @@ def _suffix(per_update: int) -> str:
   return "" if per_update == 1 else f"_E{per_update}"
 
 
+def _backend_file(run: dict) -> str:
+  """The backend in a figure's file name: one-world runs (leaderboard.backend_label) apart."""
+  return run["backend"] + ("_world" if run.get("share_world") else "")
+
+
+def _seeds(runs) -> str:
+  return "/".join(map(str, sorted({_seed_count(r) for r in runs})))
+
+
 def family_curves(runs: list[dict], out: Path) -> list[Path]:
   groups = defaultdict(list)
   for r in runs:
     if r.get("family") and leaderboard.is_paper_algorithm(r):
-      groups[(r["family"], r["backend"], _per_update(r), r["reduced"])].append(r)
+      groups[(r["family"], _backend_file(r), _per_update(r), r["reduced"])].append(r)
   paths = []
-  for (family, backend, per_update, reduced), group in sorted(groups.items()):
+  for (family, backend_file, per_update, reduced), group in sorted(groups.items()):
     tasks = _by_links({t for r in group for t in r["tasks"]})
     fig, axes = plt.subplots(2, len(tasks), figsize=(4.2 * len(tasks), 6.5), squeeze=False)
     for r in sorted(group, key=lambda r: r["algo"]):
@@ -117,9 +125,9 @@ def family_curves(runs: list[dict], out: Path) -> list[Path]:
         axes[row, j].set_xlabel("episodes")
         axes[row, j].grid(alpha=0.3)
     axes[0, 0].legend(fontsize=8)
-    fig.suptitle(f"{family} on {backend}, {_seed_count(group[0])} seeds, {per_update} episode(s) per update, "
-                 "mean and 95% band" + (" (REDUCED --quick run)" if reduced else ""))
-    paths.append(_save(fig, out / f"curves_{family}_{backend}{_suffix(per_update)}{'_quick' if reduced else ''}.png"))
+    fig.suptitle(f"{family} on {leaderboard.backend_label(group[0])}, {_seeds(group)} seeds, "
+                 f"{per_update} episode(s) per update, mean and 95% band" + (" (REDUCED --quick run)" if reduced else ""))
+    paths.append(_save(fig, out / f"curves_{family}_{backend_file}{_suffix(per_update)}{'_quick' if reduced else ''}.png"))
   return paths
 
 
@@ -127,9 +135,9 @@ def alpha_sweep(runs: list[dict], out: Path) -> list[Path]:
   groups = defaultdict(list)
   for r in runs:
     if leaderboard.is_alpha_variant(r) and not r["reduced"]:
-      groups[(r["family"], r["backend"], _per_update(r))].append(r)
+      groups[(r["family"], _backend_file(r), _per_update(r))].append(r)
   paths = []
-  for (family, backend, per_update), group in sorted(groups.items()):
+  for (family, backend_file, per_update), group in sorted(groups.items()):
     alphas = sorted({leaderboard.run_alpha(r) for r in group})
     if len(alphas) < 2:
       continue
@@ -139,8 +147,8 @@ def alpha_sweep(runs: list[dict], out: Path) -> list[Path]:
       alpha = leaderboard.run_alpha(r)
       lines.append((r, f"alpha {alpha:g}", colours[alphas.index(alpha)]))
     paths.append(_success_row(
-        lines, f"MT-AC on {family} ({backend}): the transfer weight alpha (0 = A2C's advantage)",
-        out / f"alpha_{family}_{backend}{_suffix(per_update)}.png"))
+        lines, f"MT-AC on {family} ({leaderboard.backend_label(group[0])}): the transfer weight alpha "
+        "(0 = A2C's advantage)", out / f"alpha_{family}_{backend_file}{_suffix(per_update)}.png"))
   return paths
 
 
@@ -151,9 +159,10 @@ def backend_comparison(runs: list[dict], out: Path) -> list[Path]:
       groups[(r["algo"], r["family"], _per_update(r))].append(r)
   paths = []
   for (algo, family, per_update), group in sorted(groups.items()):
-    if len({r["backend"] for r in group}) < 2:
+    if len({leaderboard.backend_label(r) for r in group}) < 2:
       continue
-    lines = [(r, r["backend"], f"C{k}") for k, r in enumerate(sorted(group, key=lambda r: r["backend"]))]
+    lines = [(r, leaderboard.backend_label(r), f"C{k}")
+             for k, r in enumerate(sorted(group, key=leaderboard.backend_label))]
     paths.append(_success_row(lines, f"{algo} on {family}: the same study on different physics",
                               out / f"backends_{algo}_{family}{_suffix(per_update)}.png"))
   return paths
@@ -208,7 +217,7 @@ def most_seeded(runs: list[dict]) -> list[dict]:
   band per algorithm, from the best evidence (the leaderboard lists every run)."""
   best = {}
   for r in runs:
-    key = (leaderboard.algo_label(r), r.get("family"), tuple(r["tasks"]), r["backend"],
+    key = (leaderboard.algo_label(r), r.get("family"), tuple(r["tasks"]), leaderboard.backend_label(r),
            _per_update(r), r["reduced"], r["episodes_per_task"])
     if key not in best or _seed_count(r) > _seed_count(best[key]):
       best[key] = r

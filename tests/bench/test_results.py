@@ -102,6 +102,8 @@ def test_alpha_sweep_and_cross_backend_ranking(tmp_path, capsys):
   write("a2c", "a2c", level=0.5)
   write("mtac_warp", "mtac", level=0.3, backend="warp")
   write("a2c_warp", "a2c", level=0.6, backend="warp")
+  results.write_json(tmp_path / "runs" / "mtac_warp_world.json", "run",
+                     {**fake_run("mtac", level=0.35, backend="warp"), "share_world": True})
   assert main(["leaderboard", "--results", str(tmp_path)]) == 0
   board = (tmp_path / "LEADERBOARD.md").read_text()
   sweep = board.split("## MT-AC's transfer weight alpha")[1].split("\n## ")[0]
@@ -121,8 +123,11 @@ def test_alpha_sweep_and_cross_backend_ranking(tmp_path, capsys):
   assert lead > 0.2   # 0.9 - 0.5 with noise; the others would give about -0.3 and -0.4
   assert main(["plot", "--results", str(tmp_path)]) == 0
   names = sorted(p.name for p in (tmp_path / "plots").iterdir())
+  # The one-world run is its own figure and its own line in the backends' figure, named as in the board.
   assert names == ["alpha_reacher_mjx.png", "backends_a2c_reacher.png", "backends_mtac_reacher.png",
-                   "curves_reacher_mjx.png", "curves_reacher_mjx_E10.png", "curves_reacher_warp.png"]
+                   "curves_reacher_mjx.png", "curves_reacher_mjx_E10.png", "curves_reacher_warp.png",
+                   "curves_reacher_warp_world.png"]
+  assert "| reacher-2 | mtac | warp (one world) |" in board
 
 
 def test_leaderboard_statistics():
@@ -309,8 +314,9 @@ def test_plots_draw_the_most_seeded_of_otherwise_equal_runs():
   from bench import plots
   few, many = fake_run("mtac", seeds=4), {**fake_run("mtac", seeds=8), "run_id": "mtac_y"}
   other_alpha = {**fake_run("mtac", seeds=2, config={"alpha": 0.0}), "run_id": "mtac_z"}
-  kept = plots.most_seeded([few, many, other_alpha])
-  assert sorted(r["run_id"] for r in kept) == ["mtac_y", "mtac_z"]
+  one_world = {**fake_run("mtac", seeds=16), "run_id": "mtac_w", "share_world": True}   # other physics
+  kept = plots.most_seeded([few, many, other_alpha, one_world])
+  assert sorted(r["run_id"] for r in kept) == ["mtac_w", "mtac_y", "mtac_z"]
 
 
 def test_results_files_are_readable_by_everyone(tmp_path):
