@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import argparse
 import time
+import traceback
 from pathlib import Path
 
 import jax
@@ -87,12 +88,14 @@ def markdown(rows: list[dict]) -> str:
   fmt = lambda x: "NaN" if x is None else f"{x:.1e}"
   at = lambda r, k: fmt(r["error_at"][str(k)]) if str(k) in r["error_at"] else "-"   # - : rollout shorter than k
   for r in rows:
-    if "unsupported" in r:
-      lines.append(f"| {r['backend']} | {r['task']} | unsupported: {r['unsupported'].split(';')[0]} |||||||")
-      continue
-    lines.append(f"| {r['backend']} | {r['task']} | {at(r, 10)} | {at(r, 50)} | "
-                 f"{at(r, 100)} | {fmt(r['max_error'])} | {r['first_step_over_threshold'] or '-'} | "
-                 f"{r['nonfinite_steps']} |")
+    for why in ("unsupported", "failed"):   # the reason fills the row's first cell, 5 stay empty
+      if why in r:
+        lines.append(f"| {r['backend']} | {r['task']} | {why}: {r[why].split(';')[0]} ||||||")
+        break
+    else:
+      lines.append(f"| {r['backend']} | {r['task']} | {at(r, 10)} | {at(r, 50)} | "
+                   f"{at(r, 100)} | {fmt(r['max_error'])} | {r['first_step_over_threshold'] or '-'} | "
+                   f"{r['nonfinite_steps']} |")
   return "\n".join(lines) + "\n"
 
 
@@ -107,9 +110,9 @@ def add_parser(sub):
 
 def main(args: argparse.Namespace) -> None:
   from bench.cli import parse_list
-  backends = parse_list(args.backends, envs.BACKENDS) if args.backends else [
+  backends = parse_list(args.backends, envs.BACKENDS, "backend") if args.backends else [
       b for b in envs.available_backends() if b != REFERENCE]
-  tasks = parse_list(args.tasks, envs.TASKS)
+  tasks = parse_list(args.tasks, envs.TASKS, "task")
   path, rows = Path(args.out) / "parity.json", []
   key = lambda r: (envs.TASKS.index(r["task"]), r["backend"])
   for task in tasks:
@@ -120,6 +123,10 @@ def main(args: argparse.Namespace) -> None:
       except envs.backends.UnsupportedTask as e:   # a pipeline that cannot express the task says so
         row = {"task": task, "backend": backend, "unsupported": str(e)}
         print(f"{backend:>18} {task:<10} unsupported: {str(e)[:100]}", flush=True)
+      except RuntimeError as e:   # a backend that raised at run time (a Warp graph capture, a CUDA error)
+        traceback.print_exc()     # is a row that says so; the other backends and tasks go on
+        row = {"task": task, "backend": backend, "failed": f"{type(e).__name__}: {str(e).strip().splitlines()[-1][:300]}"}
+        print(f"{backend:>18} {task:<10} failed: {row['failed'][:100]}", flush=True)
       else:
         print(f"{backend:>18} {task:<10} max err {row['max_error']}  NaN steps {row['nonfinite_steps']}", flush=True)
       rows.append(row)

@@ -49,3 +49,30 @@ def test_bench_parity_keeps_the_rows_of_earlier_calls(tmp_path):
   doc = results.load_json(tmp_path / "parity.json", "parity")
   assert [(r["task"], r["backend"]) for r in doc["rows"]] == [("reacher-2", "mjx"), ("reacher-3", "mjx")]
   assert doc["complete"] and "| mjx | reacher-3 |" in (tmp_path / "parity.md").read_text()
+
+
+def test_a_backend_that_raises_is_a_failed_row_and_the_table_goes_on(tmp_path, monkeypatch):
+  """A run-time error (a Warp graph capture, a CUDA error) is recorded as failed, like `bench speed`
+  does; failed and unsupported rows keep the table's 8 columns."""
+  from bench import parity
+  from bench.__main__ import main
+  compare = parity.compare
+
+  def flaky(task, backend, *a, **k):
+    if backend == "mjx-warp":
+      raise RuntimeError("Warp error: unknown stream")
+    return compare(task, backend, *a, **k)
+  monkeypatch.setattr(parity, "compare", flaky)
+  assert main(["parity", "--backends", "mjx-warp,mjx,brax-spring", "--tasks", "reacher-2", "--steps", "3",
+               "--out", str(tmp_path)]) == 0
+  rows = {r["backend"]: r for r in results_rows(tmp_path)}
+  assert rows["mjx-warp"]["failed"] == "RuntimeError: Warp error: unknown stream" and "max_error" in rows["mjx"]
+  table = [l for l in (tmp_path / "parity.md").read_text().splitlines() if l.startswith("| ")]
+  assert {l.count("|") for l in table} == {9}, table   # 8 cells in every row, the header's included
+  assert "| mjx-warp | reacher-2 | failed: RuntimeError: Warp error: unknown stream |" in "\n".join(table)
+  assert "| brax-spring | reacher-2 | unsupported: " in "\n".join(table)
+
+
+def results_rows(root):
+  from bench import results
+  return results.load_json(root / "parity.json", "parity")["rows"]
