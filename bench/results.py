@@ -167,6 +167,7 @@ def write_merged(path: Path, kind: str, rows: list[dict], key, complete: bool, *
   rows = [{**r, "command": r.get("command", here["command"])} for r in rows]
   done, earlier = {key(r) for r in rows}, mergeable_rows(path, kind, here)
   kept = [r for r in earlier if key(r) not in done]
-  if complete and Path(path).exists() and not earlier:
+  # Said at the first write, which replaces that file (later writes find this call's own rows).
+  if Path(path).exists() and not earlier:
     print(f"{path}: replacing the rows of an earlier file from another device or package versions")
   return write_json(path, kind, {**fields, "rows": sorted(kept + rows, key=key), "complete": complete, **here})

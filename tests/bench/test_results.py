@@ -163,7 +163,7 @@ def test_plots_are_written(root, capsys):
   assert names == ["curves_reacher_mjx.png", "curves_reacher_mjx_quick.png"]
 
 
-def test_speed_points_merge_over_calls(tmp_path, monkeypatch):
+def test_speed_points_merge_over_calls(tmp_path, monkeypatch, capsys):
   """A matrix filled in over several calls: a later call adds its points, replaces the ones it
   re-measures, and keeps nothing measured under other package versions."""
   from bench import speed
@@ -177,7 +177,11 @@ def test_speed_points_merge_over_calls(tmp_path, monkeypatch):
   assert all(r["command"] for r in rows)
   real = results.versions
   monkeypatch.setattr(results, "versions", lambda: {**real(), "mujoco": "other"})
+  capsys.readouterr()
+  # The first write of a call (a partial one) replaces the file, and says so then, once.
+  speed.write_merged(path, [point("reacher-4", 64, 5.0)], complete=False)
   speed.write_merged(path, [point("reacher-4", 64, 5.0)], complete=True)
+  assert capsys.readouterr().out.count("replacing the rows of an earlier file") == 1
   assert [r["task"] for r in results.load_json(path, "speed")["rows"]] == ["reacher-4"]
 
 
