@@ -69,6 +69,9 @@ def main(args: argparse.Namespace) -> None:
         "seeds": args.seeds or (QUICK["seeds"] if args.quick else None),
         "episodes": args.episodes or (QUICK["episodes"] if args.quick else envs.FAMILIES[family].study_episodes)})
     jobs.append(train_cmd.job_from_args(train_args, reduced=args.quick))
+  checkpoints = Path(args.checkpoint_dir) if args.checkpoint_dir else None
+  train_cmd.refuse_to_start_over([train_cmd.checkpoint_path(job, root / "runs", checkpoints) for job in jobs],
+                                 args.resume)
   if not args.no_speed:
     batches = QUICK["batches"] if args.quick else tuple(int(b) for b in speed.DEFAULT_BATCHES.split(","))
     rows = []
@@ -83,7 +86,6 @@ def main(args: argparse.Namespace) -> None:
     else:   # merged into the backend's matrix, as `bench speed` does, never replacing its other points
       speed.write_merged(out / f"{args.backend}.json", rows, complete=True)
   for job in jobs:
-    checkpoints = Path(args.checkpoint_dir) if args.checkpoint_dir else None
     for path in train_cmd.train(job, root / "runs", checkpoints, args.resume, progress=not args.no_progress):
       print(f"wrote {path}")
   leaderboard.main(argparse.Namespace(results=str(root)))

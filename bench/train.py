@@ -65,6 +65,20 @@ class Job:
     return f"{what}_{self.backend}_{'quick' if self.reduced else 'full'}_{digest}"
 
 
+def checkpoint_path(job: Job, out_dir: Path, checkpoint_dir: Path | None = None) -> Path:
+  """Where a run cut short keeps its state: <out_dir>/../checkpoints/<run-id>.npz by default."""
+  return (checkpoint_dir or Path(out_dir).parent / "checkpoints") / f"{job.run_id}.npz"
+
+
+def refuse_to_start_over(checkpoints: list[Path], resume: bool) -> None:
+  """Without --resume a run would start over and overwrite its checkpoint after the first chunk,
+  losing what the cut-short run trained: refused, before anything runs."""
+  found = [str(p) for p in checkpoints if p.exists()]
+  if found and not resume:
+    raise UsageError(f"{', '.join(found)} {'holds a run' if len(found) == 1 else 'hold runs'} cut short: "
+                     "pass --resume to continue from there, or delete the file(s) to start over")
+
+
 def train(job: Job, out_dir: Path = results.ROOT / "runs", checkpoint_dir: Path | None = None,
           resume: bool = False, progress: bool = True) -> list[Path]:
   cfg = job.config
@@ -75,10 +89,8 @@ def train(job: Job, out_dir: Path = results.ROOT / "runs", checkpoint_dir: Path 
   # As few chunks of at most cfg.chunk updates as cover the run, all of one size (one compiled
   # program); the last chunk overshoots by less than one update per chunk, and the overshoot
   # is cut from the logs.
-  ckpt = (checkpoint_dir or Path(out_dir).parent / "checkpoints") / f"{job.run_id}.npz"
-  if not resume and ckpt.exists():   # starting over would overwrite it after the first chunk
-    raise UsageError(f"{ckpt} holds this run cut short: pass --resume to continue it from there, "
-                     "or delete the file to start the run over")
+  ckpt = checkpoint_path(job, out_dir, checkpoint_dir)
+  refuse_to_start_over([ckpt], resume)
   n_chunks = -(-cfg.updates // cfg.chunk)
   chunk = -(-cfg.updates // n_chunks)
   trainer = Trainer(dataclasses.replace(cfg, chunk=chunk), job.algos, job.tasks, job.backend, job.devices,

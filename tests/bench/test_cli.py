@@ -148,3 +148,16 @@ def test_a_library_value_error_is_shown_whole_not_as_bad_input(monkeypatch, tmp_
   with pytest.raises(ValueError, match="reshape"):
     (tmp_path / "runs").mkdir()
     main(["leaderboard", "--results", str(tmp_path)])
+
+
+def test_run_refuses_to_start_over_a_cut_short_run_before_anything_runs(capsys, tmp_path, monkeypatch):
+  """`bench run` without --resume would overwrite a family's checkpoint an hour in: refused first."""
+  from bench import speed, train
+  cut_short = tmp_path / "checkpoints" / "x.npz"
+  cut_short.parent.mkdir()
+  cut_short.write_bytes(b"state")
+  monkeypatch.setattr(train, "checkpoint_path", lambda job, out, ckpt=None: cut_short)
+  monkeypatch.setattr(speed, "measure_point", lambda *a: pytest.fail("measured before refusing"))
+  code, err = run(["run", "--quick", "--backend", "mujoco", "--results", str(tmp_path)], capsys)
+  assert code == 2 and "holds a run cut short: pass --resume" in err, err
+  assert sorted(p.name for p in tmp_path.rglob("*")) == ["checkpoints", "x.npz"]
