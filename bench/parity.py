@@ -125,7 +125,7 @@ def main(args: argparse.Namespace) -> None:
         print(f"{backend:>18} {task:<10} unsupported: {str(e)[:100]}", flush=True)
       except RuntimeError as e:   # a backend that raised at run time (a Warp graph capture, a CUDA error)
         traceback.print_exc()     # is a row that says so; the other backends and tasks go on
-        row = {"task": task, "backend": backend, "failed": f"{type(e).__name__}: {str(e).strip().splitlines()[-1][:300]}"}
+        row = {"task": task, "backend": backend, "failed": results.failure_text(e)}
         print(f"{backend:>18} {task:<10} failed: {row['failed'][:100]}", flush=True)
       else:
         print(f"{backend:>18} {task:<10} max err {row['max_error']}  NaN steps {row['nonfinite_steps']}", flush=True)

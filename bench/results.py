@@ -144,6 +144,11 @@ def load_json(path: str | Path, kind: str | None = None) -> dict[str, Any]:
   return doc
 
 
+def failure_text(error: Exception) -> str:
+  """A run-time error as a results row's "failed" value: its type and its message's last line."""
+  return f"{type(error).__name__}: {(str(error).strip().splitlines() or [''])[-1][:300]}"
+
+
 def mergeable_rows(path: Path, kind: str, here: dict) -> list[dict]:
   """The rows of an earlier `kind` file at `path` that a new call may keep: from the device and
   package versions of `here` (provenance()), and measured under today's names (not a relabelled

@@ -97,7 +97,7 @@ def measure_point(task: str, backend: str, batch: int, steps: int) -> dict:
   except RuntimeError as e:   # jax.errors.JaxRuntimeError is one
     traceback.print_exc()
     return {"task": task, "backend": backend, "batch": batch, "valid": False,
-            "failed": f"{type(e).__name__}: {str(e).strip().splitlines()[-1][:300]}"}
+            "failed": results.failure_text(e)}
 
 
 def print_point(row: dict) -> None:
