@@ -86,11 +86,11 @@ def train(job: Job, out_dir: Path = results.ROOT / "runs", checkpoint_dir: Path 
   if resume and all(p.exists() for p in finished):   # results are written only when a run ends
     print(f"{job.run_id}: finished already ({', '.join(p.name for p in finished)}); nothing to resume")
     return finished
+  ckpt = checkpoint_path(job, out_dir, checkpoint_dir)
+  refuse_to_start_over([ckpt], resume)
   # As few chunks of at most cfg.chunk updates as cover the run, all of one size (one compiled
   # program); the last chunk overshoots by less than one update per chunk, and the overshoot
   # is cut from the logs.
-  ckpt = checkpoint_path(job, out_dir, checkpoint_dir)
-  refuse_to_start_over([ckpt], resume)
   n_chunks = -(-cfg.updates // cfg.chunk)
   chunk = -(-cfg.updates // n_chunks)
   trainer = Trainer(dataclasses.replace(cfg, chunk=chunk), job.algos, job.tasks, job.backend, job.devices,

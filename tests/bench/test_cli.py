@@ -145,8 +145,8 @@ def test_a_library_value_error_is_shown_whole_not_as_bad_input(monkeypatch, tmp_
   import numpy as np
   from bench import leaderboard
   monkeypatch.setattr(leaderboard, "render", lambda *a: np.zeros(2).reshape(3))   # numpy raises
+  (tmp_path / "runs").mkdir()
   with pytest.raises(ValueError, match="reshape"):
-    (tmp_path / "runs").mkdir()
     main(["leaderboard", "--results", str(tmp_path)])
 
 
