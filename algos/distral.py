@@ -73,8 +73,11 @@ class Distral(Algorithm):
       raise ValueError(f"{self.name} needs ent_coef > 0 (it divides by 1 - a = c_Ent / (c_KL + c_Ent)); "
                        f"got kl_coef={c.kl_coef}, ent_coef={c.ent_coef}")
     # 2col: a/s^2 + b/(s^2 e^(2 offset)) = 1/s^2 at the start: the composed std is init_log_std's.
-    a, b = self.alpha_beta
-    offset = 0.5 * float(np.log(b / (1.0 - a))) if self.two_column else 0.0
+    # (1col never composes, so it needs no a, b, and kl_coef = ent_coef = 0 is plain A2C beside pi_0.)
+    offset = 0.0
+    if self.two_column:
+      a, b = self.alpha_beta
+      offset = 0.5 * float(np.log(b / (1.0 - a)))
     tasks = tuple(self.init_actor_critic(k, t, log_std_offset=offset) for k, t in zip(keys, self.tasks))
     return {"tasks": tasks, "distilled": distilled}
 

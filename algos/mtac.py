@@ -2,8 +2,9 @@
 
 V0 sees every task's states in the family's shared padded layout (Eq. 6, 7); each actor follows
 A_total = (1 - alpha) * A_i + alpha * A_0 (Eq. 8-11); each task's own critic is trained as in
-Eq. 12. With alpha = 0 the actors ignore V0 and this is A2C (plus a V0 that is trained but
-unused).
+Eq. 12. With alpha = 0 the actors ignore V0 and this is A2C's update (plus a V0 that is trained
+but unused); its runs are not A2C's runs of the same seed, whose networks start elsewhere (the key
+is split for V0 first).
 
 Two readings of the paper, made explicit:
 - Eq. 12 says a task critic's target is "given in Eq. 7", which bootstraps from V0; we bootstrap

@@ -10,6 +10,9 @@ of them (compiling MJX dominates a short run on a CPU) and the batch on a GPU is
 over disjoint parameters is exactly one Adam per algorithm. Every algorithm draws the same random
 numbers (initialisation key, episode resets, action noise): a seed gives an algorithm the same run
 whichever algorithms train beside it, and algorithms compared at one seed meet the same goals.
+They are not paired in their starting weights: each algorithm splits the initialisation key its
+own way (MT-AC and Distral draw a shared network too), so A2C and MT-AC at alpha = 0 start from
+different actors. (Pairing them would change every committed run of a seed.)
 
 Each update, every task plays `num_envs` whole episodes from reset per algorithm and seed
 (`num_envs = 1` is the paper's Algorithm 1), then every network takes one Adam step on its

@@ -39,8 +39,8 @@ def test_shared_critic_sees_the_zero_padded_layout():
   obs = jax.random.normal(jax.random.key(1), (TASKS[0].observation_size,))
   manual = jnp.zeros(17).at[:6].set(obs[:6]).at[12:].set(obs[6:])   # 2 joint slots, then tail
   np.testing.assert_allclose(algo.padded(0, obs), manual)
-  np.testing.assert_allclose(algo.critic_net().apply(params["shared_critic"], algo.padded(0, obs)),
-                             algo.critic_net().apply(params["shared_critic"], manual))
+  # V0 takes the 17-wide layout (a 6-wide 2-link state would not fit its first layer).
+  assert params["shared_critic"]["params"]["MLP_0"]["Dense_0"]["kernel"].shape[0] == 17
 
 
 def test_shared_critic_loss_is_each_tasks_mean_squared_td_error_over_its_valid_steps():
@@ -142,16 +142,15 @@ def test_gaussian_kl_and_entropy_closed_forms():
 
 
 def test_distral_kl_term_only_covers_the_tasks_own_actions():
-  """The 2-link task's KL to pi_0 must not depend on pi_0's outputs for joints 3 and 4."""
-  algo = algos.make("distral-1col", DistralConfig(kl_coef=1.0, ent_coef=0.0), TASKS)
+  """Through Distral's loss: the 2-link task's terms must not reach pi_0's outputs for joints 3
+  and 4 (the KL is over the task's own action dimensions)."""
+  algo = algos.make("distral-1col", DistralConfig(kl_coef=1.0, ent_coef=0.0), TASKS[:1])
   params = algo.init(jax.random.key(0))
+  params["tasks"][0]["actor"] = jax.tree.map(lambda x: x + 0.3, params["tasks"][0]["actor"])  # KL > 0
   batch = fake_batch(TASKS[0], jax.random.key(3))
-  def kl_of(distilled):
-    p = {**params, "distilled": distilled}
-    mean, log_std = algo.policy(p, 0, batch.obs[:-1])
-    return nets.kl(mean, log_std, *algo.distilled(p, 0, batch.obs[:-1])).mean()
-  grad = jax.grad(kl_of)(params["distilled"])
-  final = grad["params"]["MLP_0"]["Dense_2"]["kernel"]          # [40, 4]: padded action dims
+  grad = jax.grad(lambda d: algo.loss({**params, "distilled": d}, (batch,))[0])(params["distilled"])
+  final = grad["params"]["MLP_0"]["Dense_2"]["kernel"]          # [hidden, 4]: padded action dims
+  assert final.shape[1] == 4
   assert np.abs(np.asarray(final[:, 2:])).max() == 0.0
   assert np.abs(np.asarray(final[:, :2])).max() > 0.0
 
@@ -278,3 +277,5 @@ def test_distral_rejects_coefficients_it_cannot_use():
     algos.make("distral-2col", DistralConfig(ent_coef=0.0), TASKS).init(jax.random.key(0))
   with pytest.raises(ValueError, match="kl_coef >= 0"):
     algos.make("distral-1col@kl_coef=-1", Config(), TASKS)
+  # 1col composes nothing, so both coefficients at 0 (A2C beside an idle pi_0) is fine.
+  algos.make("distral-1col@kl_coef=0@ent_coef=0", Config(), TASKS).init(jax.random.key(0))

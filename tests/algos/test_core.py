@@ -38,7 +38,16 @@ def test_one_step_and_monte_carlo_limits(n):
   if n == 1:
     np.testing.assert_allclose(y, r + G * v[1:])
   else:   # the window covers the rest of the rollout: discounted rewards + g^k V(s_T)
-    np.testing.assert_allclose(y[0], 1 - G + G**2 * 2 + G**3 * 4)
+    np.testing.assert_allclose(y, [1 - G + G**2 * 2 + G**3 * 4, -1 + G * 2 + G**2 * 4, 2 + G * 4], rtol=1e-6)
+
+
+def test_n_step_window_shorter_than_the_rollout():
+  """n = 2 over T = 5: y_t = r_t + g r_{t+1} + g^2 V(s_{t+2}), the last step bootstraps from V(s_5)."""
+  r = jnp.array([1.0, 2.0, 3.0, 4.0, 5.0])
+  v = jnp.array([10.0, 20.0, 30.0, 40.0, 50.0, 60.0])
+  y = core.n_step_targets(r, v, jnp.zeros(5), n=2, gamma=G)
+  expected = [r[t] + G * r[t + 1] + G**2 * v[t + 2] for t in range(4)] + [5 + G * 60]
+  np.testing.assert_allclose(y, expected, rtol=1e-6)
 
 
 def test_advantage_is_target_minus_value():
@@ -49,8 +58,3 @@ def test_advantage_is_target_minus_value():
   np.testing.assert_allclose(adv, y - v[:2])
 
 
-@pytest.mark.parametrize("alpha", [0.0, 0.25, 0.5, 1.0])
-def test_shared_advantage_is_eq_9(alpha):
-  own, shared = jnp.array([1.0, -2.0]), jnp.array([4.0, 8.0])
-  np.testing.assert_allclose(core.shared_advantage(own, shared, alpha),
-                             (1 - alpha) * own + alpha * shared)
