@@ -92,6 +92,9 @@ class Trainer:
                   for i, spec in enumerate(self.specs) if i not in in_world})
     set_("algos", tuple(algos.make(a, self.config, self.specs) for a in self.algo_names))
     set_("optimizer", optax.adam(self.config.learning_rate))
+    if self.devices > 1 and envs.backends.get(self.backend).one_device:
+      raise ValueError(f"the {self.backend} backend runs on one device; use --devices 1, or a backend "
+                       f"that shards: {', '.join(n for n, e in envs.backends.REGISTRY.items() if not e.one_device)}")
     set_("mesh", _seed_mesh(self.devices, self.config.seeds))
     chunk = self._run_chunk
     if self.mesh is not None:

@@ -74,7 +74,7 @@ def measure_physics(task: str, backend: str, batch: int, steps: int) -> dict:
     c_raw, t_raw, (q, v) = _timed(raw, keys, ctrl)
     c_env, t_env, (env_bad, _) = _timed(full, keys, ctrl)
   finally:   # a matrix of 45 points per process: Warp's Data at B = 131072 is gigabytes
-    env.physics.release()
+    envs.release(env)
   # A world counts once, bad in the raw run (which never resets) or at any step of the env's.
   raw_bad = ~np.isfinite(np.asarray(q)).all(-1) | ~np.isfinite(np.asarray(v)).all(-1)
   nonfinite = int((raw_bad | np.asarray(env_bad)).sum())

@@ -16,15 +16,19 @@ class LinkArmEnv(Env):
   """reset/step are pure and jit/vmap-able (the `mujoco` backend through a host callback).
 
   `done` is 1 on success or when `episode_length` control steps have passed (`info["elapsed"]`
-  counts them and restarts at 0 when done, so Brax's AutoResetWrapper works; Brax's EpisodeWrapper
-  keeps its own `info["steps"]`); in the latter case
-  `info["truncation"]` is 1 as in Brax's EpisodeWrapper, so a trainer can bootstrap through a time
-  limit but not through a success. `metrics` holds `success`, `distance` and `nonfinite` (1 when
-  the physics state holds a NaN or Inf).
+  counts them and restarts at 0 when done); in the latter case `info["truncation"]` is 1 as in
+  Brax's EpisodeWrapper, so a trainer can bootstrap through a time limit but not through a success.
+  `metrics` holds `success`, `distance` and `nonfinite` (1 when the physics state holds a NaN or Inf).
+
+  With `time_limit=False`, `done` is the success alone and the time limit is left to Brax's
+  EpisodeWrapper (`brax.envs.wrappers.training.wrap(env, episode_length=...)`), which reads an
+  env's `done` as a termination: with the env's own limit, the wrapper's `truncation` would be 0
+  at a time limit that both count.
   """
 
-  def __init__(self, task: TaskSpec, backend: str = "mjx"):
+  def __init__(self, task: TaskSpec, backend: str = "mjx", time_limit: bool = True):
     self.task = task
+    self.time_limit = time_limit
     self.backend_name = backends.get(backend).name
     self.mj_model = mujoco.MjModel.from_xml_string(task.mjcf())
     self.physics = backends.get(backend).make(self.mj_model, FRAME_SKIP)
@@ -48,7 +52,7 @@ class LinkArmEnv(Env):
   def step(self, state: State, action: jax.Array) -> State:
     pipeline_state = self.physics.step(state.pipeline_state, checked_action(self.task, action))
     qpos, qvel = self.physics.qpos(pipeline_state), self.physics.qvel(pipeline_state)
-    return advance(self.task, state, pipeline_state, qpos, qvel)
+    return advance(self.task, state, pipeline_state, qpos, qvel, self.time_limit)
 
 
 # What an env does around its physics, one function each, shared by LinkArmEnv and
@@ -72,11 +76,13 @@ def checked_action(task: TaskSpec, action) -> jax.Array:
   return jnp.clip(action, -1.0, 1.0)
 
 
-def advance(task: TaskSpec, state: State, pipeline_state, qpos: jax.Array, qvel: jax.Array) -> State:
-  """The State after one control step whose physics ended at (qpos, qvel)."""
+def advance(task: TaskSpec, state: State, pipeline_state, qpos: jax.Array, qvel: jax.Array,
+            time_limit: bool = True) -> State:
+  """The State after one control step whose physics ended at (qpos, qvel); without `time_limit`
+  only a success ends the episode."""
   reward, success, distance = task.reward(qpos, qvel)
   elapsed = state.info["elapsed"] + 1
-  out_of_time = elapsed >= task.episode_length
+  out_of_time = (elapsed >= task.episode_length) & time_limit
   nonfinite = ~(jnp.isfinite(qpos).all() & jnp.isfinite(qvel).all())
   done = success | out_of_time
   # Restart the count at an episode's end, as Brax's EpisodeWrapper does with its own: its

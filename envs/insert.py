@@ -7,7 +7,8 @@ enough for the 2-link arm, the least flexible one: with links of 0.2 m its elbow
 collide with the wall (contacts on, friction 1); links never collide with each other.
 
 At reset the arm points away from the wall: base angle uniform on [pi/2, 3pi/2], every other
-joint uniform on [-0.5, 0.5] rad, so no link starts inside the wall (the tip stays at x < 0.21).
+joint uniform on [-0.5, 0.5] rad, so no link starts inside the wall (the tip stays at x < 0.24,
+the wall's face is at 0.29).
 Success: tip within 2 cm of the target. Extras: the opening's centre (x, y).
 """
 

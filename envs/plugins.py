@@ -20,8 +20,19 @@ def registrar(table: dict, attribute: str):
   `cls.<attribute> = "name"` (the families' and algorithms' registries)."""
   def register(name: str):
     def wrap(cls):
+      refuse_duplicate(table, name, cls, attribute)
       setattr(cls, attribute, name)
       table[name] = cls
       return cls
     return wrap
   return register
+
+
+def refuse_duplicate(table: dict, name: str, new, kind: str) -> None:
+  """A second definition under a taken name (a copied file that kept its decorator) would
+  silently replace the first; the same definition imported again (a reload) may replace itself."""
+  old = table.get(name)
+  where = lambda x: f"{x.__module__}.{x.__qualname__}"
+  if old is not None and where(old) != where(new):
+    raise ValueError(f"{kind} {name!r} is already registered by {where(old)}; {where(new)} needs "
+                     f"another name")

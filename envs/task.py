@@ -3,7 +3,8 @@
 A family (reacher, insert, grasp) is one file that subclasses `TaskSpec` and decorates it with
 `@register_family("name")`. Its task names are "<family>-<links>" for 2 to 4 links.
 
-The observation of an N-link task is, in this order (Fig. 3 of the paper):
+The observation of an N-link task is, in this order (Fig. 3 of the paper, plus the velocities,
+without which a torque-driven arm's state is not Markov):
   N joint slots of (cos angle, sin angle, angular velocity),
   the target (x, y), the fingertip-to-target vector (dx, dy, distance),
   the family's extras.
@@ -15,6 +16,7 @@ from __future__ import annotations
 
 import abc
 import dataclasses
+import numbers
 from typing import ClassVar
 
 import jax
@@ -48,8 +50,14 @@ class TaskSpec(abc.ABC):
       raise ValueError(
           f"{self.family}-{self.n_links}: link count {self.n_links} is out of range; "
           f"valid link counts are {MIN_LINKS} to {MAX_LINKS}")
-    if self.episode_length <= 0:
-      raise ValueError(f"episode_length must be positive, got {self.episode_length}")
+    name = f"{self.family}-{self.n_links}"
+    if isinstance(self.episode_length, bool) or not isinstance(self.episode_length, numbers.Integral) or self.episode_length <= 0:
+      raise ValueError(f"{name}: episode_length must be a positive whole number of control steps, "
+                       f"got {self.episode_length!r}")
+    for field in ("reward_scale", "success_radius"):
+      value = getattr(self, field)
+      if isinstance(value, bool) or not isinstance(value, numbers.Real) or not value > 0:
+        raise ValueError(f"{name}: {field} must be a positive number, got {value!r}")
 
   # --- what a family defines -------------------------------------------------------------------
   @property
@@ -130,12 +138,18 @@ def parse_task(name: str, **overrides) -> TaskSpec:
   family, _, links = name.rpartition("-")
   if family not in FAMILIES or not links.isdigit():
     raise ValueError(f"unknown task {name!r}; valid tasks: {', '.join(task_names())}")
-  fields = {f.name for f in dataclasses.fields(FAMILIES[family])} - {"n_links"}
+  return with_options(FAMILIES[family](int(links)), **overrides)
+
+
+def with_options(spec: TaskSpec, **overrides) -> TaskSpec:
+  """`spec` with some of its options (episode_length, reward_scale, ...) changed; the link count
+  is the task's name, not an option."""
+  fields = {f.name for f in dataclasses.fields(spec)} - {"n_links"}
   unknown = set(overrides) - fields
   if unknown:
-    raise ValueError(f"unknown task option(s) {sorted(unknown)} for {family}; "
+    raise ValueError(f"unknown task option(s) {sorted(unknown)} for {spec.family}; "
                      f"valid options: {sorted(fields)}")
-  return FAMILIES[family](int(links), **overrides)
+  return dataclasses.replace(spec, **overrides)
 
 
 def family_tasks(family: str) -> tuple[str, ...]:

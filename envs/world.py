@@ -128,5 +128,3 @@ class SharedWorld:
     return joint, tuple(advance(t, s, (), q, v)
                         for t, s, (q, v) in zip(self.tasks, states, self._split(joint), strict=True))
 
-  def release(self) -> None:
-    self.physics.release()

@@ -16,6 +16,8 @@ from typing import Any, Callable
 
 import jax
 
+from envs.plugins import refuse_duplicate
+
 PhysicsState = Any
 
 
@@ -26,7 +28,8 @@ class Physics:
   qpos: Callable[[PhysicsState], jax.Array]
   qvel: Callable[[PhysicsState], jax.Array]
   # Frees what a backend holds outside JAX's buffers (warp: a Warp Data per batch size, which
-  # nothing else frees: the jitted callables keep them alive); the physics must not be stepped after.
+  # nothing else frees: the jitted callables keep them alive); the physics must not be stepped after
+  # (envs.release also forgets the env that holds it).
   release: Callable[[], None] = lambda: None
 
 
@@ -36,6 +39,7 @@ class BackendEntry:
   make: Callable[..., Physics]
   requires: tuple[str, ...]   # importable modules it needs
   description: str
+  one_device: bool = False    # its physics lives on one device: seeds may not be sharded over several
 
   def available(self) -> bool:
     return all(importlib.util.find_spec(m) is not None for m in self.requires)
@@ -49,9 +53,10 @@ class UnsupportedTask(ValueError):
 REGISTRY: dict[str, BackendEntry] = {}
 
 
-def register_backend(name: str, requires: tuple[str, ...], description: str):
+def register_backend(name: str, requires: tuple[str, ...], description: str, one_device: bool = False):
   def register(make):
-    REGISTRY[name] = BackendEntry(name, make, requires, description)
+    refuse_duplicate({n: e.make for n, e in REGISTRY.items()}, name, make, "backend")
+    REGISTRY[name] = BackendEntry(name, make, requires, description, one_device)
     return make
   return register
 

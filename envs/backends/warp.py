@@ -157,8 +157,10 @@ def _nan_on_overflow_kernel():
   return nan_on_overflow
 
 
+# one_device: the model and every Data are put on cuda:0, where a call from another GPU's shard
+# would not find them.
 @register_backend("warp", requires=("mujoco_warp", "warp"),
-                  description="mujoco_warp via warp.jax_callable (CUDA graph on GPU)")
+                  description="mujoco_warp via warp.jax_callable (CUDA graph on GPU)", one_device=True)
 def make(mj_model, frame_skip: int) -> Physics:
   import mujoco_warp as mjw
   import warp as wp

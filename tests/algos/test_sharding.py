@@ -32,3 +32,6 @@ def test_seeds_must_split_evenly(tmp_path):
   proc = subprocess.run([sys.executable, "-m", "bench", "train", "--seeds", "8", "--devices", "8",
                          "--out", str(tmp_path)], capture_output=True, text=True, env=env)
   assert proc.returncode == 2 and "this host has 4 cpu device(s)" in proc.stderr
+  proc = subprocess.run([sys.executable, "-m", "bench", "train", "--seeds", "4", "--devices", "2",
+                         "--backend", "warp", "--out", str(tmp_path)], capture_output=True, text=True, env=env)
+  assert proc.returncode == 2 and "the warp backend runs on one device" in proc.stderr, proc.stderr

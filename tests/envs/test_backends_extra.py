@@ -13,7 +13,7 @@ Tolerances (max |qpos - qpos_ref| over parity's four 150-step rollouts, rad or m
   for the same reasons: float32 against float64, and with contacts the same soft-contact model and
   Newton solver with a fixed iteration budget and float32 collision routines. Measured <= 3.5e-6
   on all nine tasks, so 1e-4 / 1e-3 leave a 30x / 300x margin and a modelling difference (>1e-2)
-  fails.
+  fails. Velocities: 10x those bounds in rad/s or m/s (measured <= 1.2e-5 on insert-3).
 - brax-generalized: without contacts 1e-4 as above (measured 2.4e-6: it runs with an exact mass
   inverse and implicit damping, MuJoCo's Euler). With contacts and joint limits its own solver
   (pyramid with sliding friction only, approximate diagonal, projected gradient) differs from
@@ -29,6 +29,7 @@ NaN or Inf is never hidden: parity's `nonfinite_steps` must be 0.
 import functools
 
 import jax
+import jax.numpy as jnp
 import numpy as np
 import pytest
 
@@ -58,17 +59,20 @@ def nested_trajectory(task, backend):
   def run(q, v, key, a):
     state = env.reset(key)
     state = state.replace(pipeline_state=env.physics.init(q, v))
-    return env.physics.qpos(rollout(env, state, a).pipeline_state)
+    states = rollout(env, state, a).pipeline_state
+    return jnp.concatenate([env.physics.qpos(states), env.physics.qvel(states)], axis=-1)
 
   pairs = lambda x: x.reshape((2, 2) + x.shape[1:])
   out = jax.jit(jax.vmap(jax.vmap(run)))(pairs(qpos), pairs(qvel), pairs(keys), pairs(actions))
   return np.asarray(out).reshape((4,) + out.shape[2:])
 
 
-def check_parity(task, backend, tolerance, early_tolerance=None):
+def check_parity(task, backend, tolerance, early_tolerance=None, qvel_tolerance=None):
   row = parity.compare(task, backend, steps=STEPS, reference=reference(task))
   assert row["nonfinite_steps"] == 0, row
   assert row["max_error"] < tolerance, row
+  if qvel_tolerance is not None:
+    assert row["max_qvel_error"] < qvel_tolerance, row
   if early_tolerance is not None:
     assert row["error_at"]["10"] < early_tolerance, row
 
@@ -87,7 +91,8 @@ def warp_module(backend):
 
 @pytest.mark.parametrize("backend,task", [pytest.param(b, t, marks=needs(b)) for b, t in WARP_PARITY])
 def test_warp_matches_mujoco(backend, task):
-  check_parity(task, backend, WARP_TOLERANCE[task.split("-")[0]])
+  family = task.split("-")[0]
+  check_parity(task, backend, WARP_TOLERANCE[family], qvel_tolerance=10 * WARP_TOLERANCE[family])
 
 
 @pytest.mark.parametrize("backend", [pytest.param(b, marks=needs(b)) for b in ("warp", "mjx-warp")])
@@ -105,7 +110,7 @@ def test_warp_single_world_jit(backend):
   qpos, qvel, keys, actions = parity.scenario_batch(env, 20, seed=0)
   state = jax.jit(env.reset)(keys[0]).replace(pipeline_state=env.physics.init(qpos[0], qvel[0]))
   q = np.asarray(jax.jit(lambda s, a: env.physics.qpos(rollout(env, s, a).pipeline_state))(state, actions[0]))
-  assert np.abs(q - reference("reacher-2")[0, :20]).max() < WARP_TOLERANCE["reacher"]
+  assert np.abs(q - reference("reacher-2")[0, :20, :q.shape[-1]]).max() < WARP_TOLERANCE["reacher"]
 
 
 @pytest.mark.parametrize("backend", [pytest.param(b, marks=needs(b)) for b in ("warp", "mjx-warp")])
@@ -145,7 +150,7 @@ def test_warp_buffer_bounds():
 @pytest.mark.parametrize("task", TASKS)
 def test_brax_generalized_near_mujoco(task):
   if task.startswith("reacher"):
-    check_parity(task, "brax-generalized", 1e-4)
+    check_parity(task, "brax-generalized", 1e-4, qvel_tolerance=1e-3)
   else:
     check_parity(task, "brax-generalized", 0.3, early_tolerance=1e-2)
 

@@ -29,19 +29,36 @@ def test_episode_ends_at_the_step_limit_with_truncation(env):
   assert float(state.done) == 1.0 and float(state.info["truncation"]) == 1.0
 
 
-def test_brax_wrappers_vmap_and_autoreset(env):
+def test_brax_wrappers_vmap_and_autoreset():
+  """With its own time limit off, Brax's EpisodeWrapper owns the limit and reports it as a
+  truncation (with the env's limit on, the wrapper reads the env's done as a termination)."""
+  env = envs.make("reacher-2", backend="mujoco", time_limit=False, episode_length=5)
   wrapped = training.wrap(env, episode_length=5)
   # Brax's wrappers read the batch shape off raw uint32 keys (PRNGKey), not typed keys.
   state = jax.jit(wrapped.reset)(jax.random.split(jax.random.PRNGKey(0), 3))
   step = jax.jit(wrapped.step)
-  done = []
+  done, truncation = [], []
   for _ in range(12):
     state = step(state, jnp.zeros((3, 2)))
     done.append(np.asarray(state.done))
+    truncation.append(np.asarray(state.info["truncation"]))
   assert state.obs.shape == (3, 11) and np.all(np.isfinite(state.obs))
-  # The auto-reset restarts the episode: done at steps 5 and 10 only, not on every step after 5
-  # (the env's own step count must restart too, since the wrapper leaves `info` as it is).
+  # The auto-reset restarts the episode: done at steps 5 and 10 only, not on every step after 5.
   np.testing.assert_array_equal(np.asarray(done)[:, 0], [0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0, 0])
+  np.testing.assert_array_equal(np.asarray(truncation), np.asarray(done))
+
+
+def test_own_time_limit_restarts_its_count_under_brax_auto_reset(env):
+  """bench speed's env step (AutoResetWrapper without EpisodeWrapper): the env's own step count
+  must restart when done, since the wrapper restores the state but leaves `info` as it is."""
+  wrapped = training.AutoResetWrapper(training.VmapWrapper(env))
+  state = jax.jit(wrapped.reset)(jax.random.split(jax.random.PRNGKey(0), 2))
+  step = jax.jit(wrapped.step)
+  done = []
+  for _ in range(11):
+    state = step(state, jnp.zeros((2, 2)))
+    done.append(float(state.done[0]))
+  assert done == [0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0]
 
 
 @pytest.mark.parametrize("action", [jnp.zeros(3), jnp.zeros((1, 2)), jnp.zeros(2, jnp.int32)])
@@ -51,9 +68,10 @@ def test_wrong_action_shape_or_dtype_is_a_value_error(env, action):
     env.step(state, action)
 
 
-def test_same_key_same_episode(env):
+def test_same_key_same_episode_other_key_other_start(env):
   run = jax.jit(lambda k: env.step(env.reset(k), jnp.ones(2)).obs)
   np.testing.assert_array_equal(run(jax.random.key(4)), run(jax.random.key(4)))
+  assert not np.allclose(run(jax.random.key(4)), run(jax.random.key(5)))
 
 
 def test_mujoco_c_reports_divergence_as_nan(env):
@@ -65,8 +83,42 @@ def test_mujoco_c_reports_divergence_as_nan(env):
   calm = physics.init(jnp.zeros(2), jnp.zeros(2))
   assert np.isnan(np.asarray(physics.qpos(physics.step(calm, jnp.array([jnp.nan, 0.0]))))).all()
   assert np.isfinite(np.asarray(physics.qpos(physics.step(calm, jnp.array([0.5, 0.0]))))).all()
+  # ... and the env's step flags it in metrics["nonfinite"].
+  state = env.reset(jax.random.key(0))
+  assert float(env.step(state, jnp.zeros(2)).metrics["nonfinite"]) == 0.0
+  assert float(env.step(state.replace(pipeline_state=blown), jnp.zeros(2)).metrics["nonfinite"]) == 1.0
 
 
 def test_overrides_apply_to_a_task_spec_too():
   spec = envs.parse_task("reacher-3")
   assert envs.make(spec, backend="mjx", episode_length=7).task.episode_length == 7
+
+
+def test_a_task_option_must_make_sense():
+  spec = envs.parse_task("reacher-3")
+  with pytest.raises(ValueError, match=r"unknown task option\(s\) \['episode_lenght'\].*valid options"):
+    envs.make(spec, backend="mujoco", episode_lenght=7)
+  with pytest.raises(ValueError, match="unknown task option"):
+    envs.make(spec, backend="mujoco", n_links=4)      # the link count is the task's name
+  with pytest.raises(ValueError, match="episode_length must be a positive whole number"):
+    envs.make("reacher-3", backend="mujoco", episode_length=2.5)
+  with pytest.raises(ValueError, match="success_radius must be a positive number"):
+    envs.make("reacher-3", backend="mujoco", success_radius=0.0)
+
+
+def test_a_second_definition_under_a_taken_name_is_refused():
+  from envs.task import register_family
+  with pytest.raises(ValueError, match="family 'reacher' is already registered by envs.reacher.ReacherSpec"):
+    @register_family("reacher")
+    class Copied(envs.FAMILIES["reacher"]):
+      pass
+  assert envs.FAMILIES["reacher"].__name__ == "ReacherSpec"
+
+
+def test_a_released_env_is_forgotten():
+  """bench speed releases each point's env (warp's Data is gigabytes at B = 131072); the next
+  point must get a fresh env, not one whose programs would replay graphs over freed Data."""
+  first = envs.make("reacher-4", backend="mujoco")
+  assert envs.make("reacher-4", backend="mujoco") is first
+  envs.release(first)
+  assert envs.make("reacher-4", backend="mujoco") is not first

@@ -9,6 +9,8 @@ difference (a wrong timestep, gear or damping shows up at 1e-2 within 10 steps).
 soft-contact model and Newton solver, but MJX runs a fixed iteration budget and its collision
 routines differ in float rounding, so the error is allowed to be 10x larger; we measured
 <= 1.1e-5, and a contact modelled differently (margin, friction, solref) shows up at >1e-2.
+Velocities are held to 10x those bounds in rad/s or m/s: measured <= 7e-7 without contacts,
+<= 3.7e-5 with them (grasp-2).
 """
 
 import numpy as np
@@ -19,6 +21,7 @@ from bench import parity
 
 STEPS = 150
 TOLERANCE = {"reacher": 1e-4, "insert": 1e-3, "grasp": 1e-3}
+QVEL_TOLERANCE = {family: 10 * t for family, t in TOLERANCE.items()}
 
 
 @pytest.mark.parametrize("task", envs.TASKS)
@@ -26,6 +29,7 @@ def test_mjx_matches_mujoco(task):
   row = parity.compare(task, "mjx", steps=STEPS)
   assert row["nonfinite_steps"] == 0
   assert row["max_error"] < TOLERANCE[task.split("-")[0]], row
+  assert row["max_qvel_error"] < QVEL_TOLERANCE[task.split("-")[0]], row
 
 
 def test_sweep_really_makes_contact():
@@ -53,7 +57,7 @@ def test_bench_parity_keeps_the_rows_of_earlier_calls(tmp_path):
 
 def test_a_backend_that_raises_is_a_failed_row_and_the_table_goes_on(tmp_path, monkeypatch):
   """A run-time error (a Warp graph capture, a CUDA error) is recorded as failed, like `bench speed`
-  does; failed and unsupported rows keep the table's 8 columns."""
+  does; failed and unsupported rows keep the table's 9 columns."""
   from bench import parity
   from bench.__main__ import main
   compare = parity.compare
@@ -68,7 +72,7 @@ def test_a_backend_that_raises_is_a_failed_row_and_the_table_goes_on(tmp_path, m
   rows = {r["backend"]: r for r in results_rows(tmp_path)}
   assert rows["mjx-warp"]["failed"] == "RuntimeError: Warp error: unknown stream" and "max_error" in rows["mjx"]
   table = [l for l in (tmp_path / "parity.md").read_text().splitlines() if l.startswith("| ")]
-  assert {l.count("|") for l in table} == {9}, table   # 8 cells in every row, the header's included
+  assert {l.count("|") for l in table} == {10}, table   # 9 cells in every row, the header's included
   assert "| mjx-warp | reacher-2 | failed: RuntimeError: Warp error: unknown stream |" in "\n".join(table)
   assert "| brax-spring | reacher-2 | unsupported: " in "\n".join(table)
 

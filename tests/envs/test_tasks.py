@@ -74,13 +74,18 @@ def test_reward_is_minus_k_distance_plus_one_on_success():
   np.testing.assert_allclose(distance, 0.02, atol=1e-6)
   # 0.02 is not < 0.02: not yet a success
   assert not bool(success)
-  folded = jnp.array([0.0, 0.3])
-  _, _, d = task.reward(folded, jnp.zeros(2))
-  reach_it = jnp.array([0.0, 0.0]) + jnp.array([-0.001, 0.002])
-  r, s, d2 = task.reward(reach_it, jnp.zeros(2))
-  assert bool(s) and float(d2) < 0.02
-  np.testing.assert_allclose(r, -2.0 * d2 + 1.0, rtol=1e-6)
-  assert float(d) > 0.02
+  # Bent by -a and 2a, the two 0.2 m links put the tip at (0.4 cos a, 0): 0.385, 5 mm off.
+  a = float(np.arccos(0.385 / 0.4))
+  reward, success, distance = task.reward(jnp.array([-a, 2 * a]), jnp.zeros(2))
+  np.testing.assert_allclose(distance, 0.005, atol=1e-6)
+  assert bool(success)
+  np.testing.assert_allclose(reward, -2.0 * 0.005 + 1.0, atol=1e-5)
+  # Elbow at 0.3 rad: tip at (0.2 + 0.2 cos 0.3, 0.2 sin 0.3), 6.0 cm off; no bonus.
+  reward, success, distance = task.reward(jnp.array([0.0, 0.3]), jnp.zeros(2))
+  expected = np.hypot(0.2 + 0.2 * np.cos(0.3) - 0.38, 0.2 * np.sin(0.3))
+  np.testing.assert_allclose(distance, expected, rtol=1e-5)
+  assert not bool(success)
+  np.testing.assert_allclose(reward, -2.0 * expected, rtol=1e-5)
 
 
 def test_grasp_success_needs_the_ball_held():
