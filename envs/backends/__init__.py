@@ -66,7 +66,9 @@ def get(name: str) -> BackendEntry:
     raise ValueError(f"unknown backend {name!r}; valid backends: {', '.join(REGISTRY)}")
   entry = REGISTRY[name]
   if not entry.available():
+    installed = ", ".join(n for n, e in REGISTRY.items() if e.available())
     raise ValueError(f"backend {name!r} needs the package(s) {', '.join(entry.requires)}, "
-                     f"which are not installed here; pip install them or choose another backend")
+                     f"which are not installed here; pip install them or choose an installed "
+                     f"backend: {installed}")
   return entry
 

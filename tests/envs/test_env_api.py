@@ -122,3 +122,10 @@ def test_a_released_env_is_forgotten():
   assert envs.make("reacher-4", backend="mujoco") is first
   envs.release(first)
   assert envs.make("reacher-4", backend="mujoco") is not first
+
+
+def test_a_backend_whose_packages_are_missing_names_the_installed_ones(monkeypatch):
+  from envs.backends import REGISTRY, BackendEntry
+  monkeypatch.setitem(REGISTRY, "fancy", BackendEntry("fancy", lambda *a: None, ("no_such_package",), "test"))
+  with pytest.raises(ValueError, match=r"needs the package\(s\) no_such_package.*installed backend: mujoco, mjx"):
+    envs.make("reacher-2", backend="fancy")
