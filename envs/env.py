@@ -18,7 +18,9 @@ class LinkArmEnv(Env):
   `done` is 1 on success or when `episode_length` control steps have passed (`info["elapsed"]`
   counts them and restarts at 0 when done); in the latter case `info["truncation"]` is 1 as in
   Brax's EpisodeWrapper, so a trainer can bootstrap through a time limit but not through a success.
-  `metrics` holds `success`, `distance` and `nonfinite` (1 when the physics state holds a NaN or Inf).
+  `metrics` holds `success`, `distance` and `nonfinite` (1 when the physics state holds a NaN or
+  Inf, or a value beyond MuJoCo's mjMAXVAL, 1e10, where MuJoCo C declares it diverged: so every
+  backend flags a divergence alike).
 
   With `time_limit=False`, `done` is the success alone and the time limit is left to Brax's
   EpisodeWrapper (`brax.envs.wrappers.training.wrap(env, episode_length=...)`), which reads an
@@ -83,7 +85,7 @@ def advance(task: TaskSpec, state: State, pipeline_state, qpos: jax.Array, qvel:
   reward, success, distance = task.reward(qpos, qvel)
   elapsed = state.info["elapsed"] + 1
   out_of_time = (elapsed >= task.episode_length) & time_limit
-  nonfinite = ~(jnp.isfinite(qpos).all() & jnp.isfinite(qvel).all())
+  nonfinite = ~((jnp.abs(qpos) <= mujoco.mjMAXVAL).all() & (jnp.abs(qvel) <= mujoco.mjMAXVAL).all())
   done = success | out_of_time
   # Restart the count at an episode's end, as Brax's EpisodeWrapper does with its own: its
   # AutoResetWrapper restores pipeline_state and obs but leaves info as it is.

@@ -129,3 +129,14 @@ def test_a_backend_whose_packages_are_missing_names_the_installed_ones(monkeypat
   monkeypatch.setitem(REGISTRY, "fancy", BackendEntry("fancy", lambda *a: None, ("no_such_package",), "test"))
   with pytest.raises(ValueError, match=r"needs the package\(s\) no_such_package.*installed backend: mujoco, mjx"):
     envs.make("reacher-2", backend="fancy")
+
+
+def test_a_diverged_state_is_flagged_on_a_backend_that_keeps_it_finite():
+  """MJX carries a 1e12 rad/s joint on as a finite number, where MuJoCo C declares it diverged
+  (beyond mjMAXVAL): the env flags it on both."""
+  env = envs.make("reacher-2", backend="mjx")
+  state = env.reset(jax.random.key(0))
+  blown = state.replace(pipeline_state=env.physics.init(jnp.zeros(2), jnp.array([1e12, 0.0])))
+  after = jax.jit(env.step)(blown, jnp.zeros(2))
+  assert np.isfinite(np.asarray(env.physics.qvel(after.pipeline_state))).all()
+  assert float(after.metrics["nonfinite"]) == 1.0
