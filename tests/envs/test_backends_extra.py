@@ -13,7 +13,7 @@ Tolerances (max |qpos - qpos_ref| over parity's four 150-step rollouts, rad or m
   for the same reasons: float32 against float64, and with contacts the same soft-contact model and
   Newton solver with a fixed iteration budget and float32 collision routines. Measured <= 3.5e-6
   on all nine tasks, so 1e-4 / 1e-3 leave a 30x / 300x margin and a modelling difference (>1e-2)
-  fails. Velocities: 10x those bounds in rad/s or m/s (measured <= 1.2e-5 on insert-3).
+  fails. Velocities: 10x those bounds in rad/s or m/s (measured <= 1.5e-5, insert-4).
 - brax-generalized: without contacts 1e-4 as above (measured 2.4e-6: it runs with an exact mass
   inverse and implicit damping, MuJoCo's Euler). With contacts and joint limits its own solver
   (pyramid with sliding friction only, approximate diagonal, projected gradient) differs from

@@ -8,9 +8,9 @@ difference (a wrong timestep, gear or damping shows up at 1e-2 within 10 steps).
 (the insert wall, the grasp ball; the "sweep" rollouts drive the arm into them) both use the same
 soft-contact model and Newton solver, but MJX runs a fixed iteration budget and its collision
 routines differ in float rounding, so the error is allowed to be 10x larger; we measured
-<= 1.1e-5, and a contact modelled differently (margin, friction, solref) shows up at >1e-2.
+<= 2.3e-5 (grasp-3), and a contact modelled differently (margin, friction, solref) shows up at >1e-2.
 Velocities are held to 10x those bounds in rad/s or m/s: measured <= 7e-7 without contacts,
-<= 3.7e-5 with them (grasp-2).
+<= 1.6e-5 at the insert wall and 1.3e-3 on grasp-3 (the light ball's speed after a contact).
 """
 
 import numpy as np
