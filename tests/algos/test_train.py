@@ -135,3 +135,26 @@ def test_a_world_whose_episode_has_ended_gets_zero_control(trainer):
   assert action.shape == (E, trainer.specs[0].action_size)
   np.testing.assert_array_equal(np.asarray(action[::2]), 0.0)
   assert np.isfinite(action[1::2]).all() and (np.abs(action[1::2]) > 0).all()
+
+
+def test_a_success_terminates_a_time_limit_does_not_and_steps_after_the_end_are_masked(trainer):
+  """What a step keeps for the batch: `terminated` (no bootstrap) only for a success; the ending
+  transition is still valid, the world's later steps are not."""
+  from brax.envs.base import State
+
+  def state(done, truncation, success):
+    n = len(done)
+    return State(pipeline_state=None, obs=jnp.arange(n * 11.0).reshape(n, 11), reward=jnp.ones(n),
+                 done=jnp.array(done), metrics={"success": jnp.array(success), "nonfinite": jnp.zeros(n)},
+                 info={"truncation": jnp.array(truncation)})
+
+  before = state([0.0, 0.0, 0.0], [0.0, 0.0, 0.0], [0.0, 0.0, 0.0])
+  # World 0 succeeds, world 1 runs out of time, world 2 goes on.
+  after = state([1.0, 1.0, 0.0], [0.0, 1.0, 0.0], [1.0, 0.0, 0.0])
+  (carried, alive), out = trainer._record((before, jnp.ones(3)), jnp.zeros((3, 2)), after)
+  obs, _, reward, terminated, valid, success, _ = out
+  np.testing.assert_array_equal(obs, before.obs)           # s_t, the state the action was taken in
+  assert terminated.tolist() == [1.0, 0.0, 0.0]
+  assert valid.tolist() == [1.0, 1.0, 1.0] and alive.tolist() == [0.0, 0.0, 1.0]
+  _, out = trainer._record((carried, alive), jnp.zeros((3, 2)), state([0.0] * 3, [0.0] * 3, [0.0] * 3))
+  assert out[4].tolist() == [0.0, 0.0, 1.0]                # after its end a world's steps are masked
