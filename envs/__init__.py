@@ -10,7 +10,6 @@ that registers itself (envs/reacher.py, envs/backends/mjx.py, ...).
 
 from __future__ import annotations
 
-
 # Importing a family or backend module registers it.
 from envs.backends import REGISTRY as _BACKENDS
 from envs.plugins import import_all as _import_all
