@@ -7,7 +7,9 @@ each task's return under the regularised reward
 so each task runs A2C on that reward (its critic learns it, its n-step advantages are built from
 it), and pi_0 is distilled by c_KL * KL(pi_i || pi_0) at the visited states with pi_i held fixed,
 whose gradient in pi_0 is Teh et al.'s c_KL * E_{pi_i}[grad log pi_0(a|s)] (the KL in closed
-form for Gaussians, which has less variance than the sampled log pi_0).
+form for Gaussians, which has less variance than the sampled log pi_0). Teh et al. weigh the
+step-t terms by gamma^t; like every algorithm here (and common A2C practice), the policy gradient
+and the distillation term average the visited steps unweighted.
 
 - distral-1col: pi_i is its own network.
 - distral-2col: pi_i composes pi_0's column with its own, pi_i(a|s) ~ pi_0(a|s)^a * exp(b f_i(a|s))
