@@ -81,6 +81,10 @@ class Trainer:
   def __post_init__(self):
     if not self.algo_names or not self.task_names:
       raise ValueError("a trainer needs at least one algorithm and one task")
+    # Refused before any env is built (a warp env puts its model on the GPU).
+    if self.devices > 1 and envs.backends.get(self.backend).one_device:
+      raise ValueError(f"the {self.backend} backend runs on one device; use --devices 1, or a backend "
+                       f"that shards: {', '.join(n for n, e in envs.backends.REGISTRY.items() if not e.one_device)}")
     set_ = lambda k, v: object.__setattr__(self, k, v)
     set_("specs", tuple(envs.parse_task(t) for t in self.task_names))
     set_("worlds", {tasks: envs.make_world(tuple(self.specs[i] for i in tasks), self.backend)
@@ -92,9 +96,6 @@ class Trainer:
                   for i, spec in enumerate(self.specs) if i not in in_world})
     set_("algos", tuple(algos.make(a, self.config, self.specs) for a in self.algo_names))
     set_("optimizer", optax.adam(self.config.learning_rate))
-    if self.devices > 1 and envs.backends.get(self.backend).one_device:
-      raise ValueError(f"the {self.backend} backend runs on one device; use --devices 1, or a backend "
-                       f"that shards: {', '.join(n for n, e in envs.backends.REGISTRY.items() if not e.one_device)}")
     set_("mesh", _seed_mesh(self.devices, self.config.seeds))
     chunk = self._run_chunk
     if self.mesh is not None:

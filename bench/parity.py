@@ -64,7 +64,7 @@ def compare(task: str, backend: str, steps: int = 150, seed: int = 0,
   seconds = time.perf_counter() - start
   nonfinite = ~np.isfinite(other).all(axis=-1)              # [scenario, step]
   error = np.abs(np.nan_to_num(other, nan=np.inf) - reference)                # [scenario, step, nq + nv]
-  nq = envs.make(task, backend=REFERENCE).mj_model.nq
+  nq = envs.make(task, backend=backend).mj_model.nq   # the env `trajectory` just used
   per_step = error[..., :nq].max(axis=(0, 2))
   crossed = np.flatnonzero(per_step > THRESHOLD)
   return {

@@ -32,6 +32,12 @@ DEFAULT_BACKEND = "mjx"
 _MADE: dict[tuple, LinkArmEnv | SharedWorld] = {}
 
 
+def _shared(key: tuple, build):
+  if key not in _MADE:
+    _MADE[key] = build()
+  return _MADE[key]
+
+
 def make(task: str | TaskSpec, backend: str = DEFAULT_BACKEND, time_limit: bool = True,
          **overrides) -> LinkArmEnv:
   """The env of `task` ("reacher-2" ... "grasp-4" or a TaskSpec) on `backend`; `overrides` set
@@ -39,20 +45,15 @@ def make(task: str | TaskSpec, backend: str = DEFAULT_BACKEND, time_limit: bool 
   (backends that size buffers, such as warp, size them from the traced batch). `time_limit=False`
   leaves the episode's time limit to Brax's EpisodeWrapper (LinkArmEnv says why)."""
   spec = with_options(task, **overrides) if isinstance(task, TaskSpec) else parse_task(task, **overrides)
-  key = ("env", spec, backend, bool(time_limit))
-  if key not in _MADE:
-    _MADE[key] = LinkArmEnv(spec, backend, bool(time_limit))
-  return _MADE[key]
+  time_limit = bool(time_limit)
+  return _shared(("env", spec, backend, time_limit), lambda: LinkArmEnv(spec, backend, time_limit))
 
 
 def make_world(tasks: tuple[str, ...], backend: str = DEFAULT_BACKEND) -> SharedWorld:
   """The tasks (of one episode length) as one physics world: one backend step advances them all
   (envs/world.py says when that pays)."""
   specs = tuple(parse_task(t) if isinstance(t, str) else t for t in tasks)
-  key = ("world", specs, backend)
-  if key not in _MADE:
-    _MADE[key] = SharedWorld(specs, backend)
-  return _MADE[key]
+  return _shared(("world", specs, backend), lambda: SharedWorld(specs, backend))
 
 
 def release(env: LinkArmEnv | SharedWorld) -> None:
