@@ -81,10 +81,7 @@ class Trainer:
   def __post_init__(self):
     if not self.algo_names or not self.task_names:
       raise ValueError("a trainer needs at least one algorithm and one task")
-    # Refused before any env is built (a warp env puts its model on the GPU).
-    if self.devices > 1 and envs.backends.get(self.backend).one_device:
-      raise ValueError(f"the {self.backend} backend runs on one device; use --devices 1, or a backend "
-                       f"that shards: {', '.join(n for n, e in envs.backends.REGISTRY.items() if not e.one_device)}")
+    check_placement(self.backend, self.devices, self.config.seeds)   # before any env is built
     set_ = lambda k, v: object.__setattr__(self, k, v)
     set_("specs", tuple(envs.parse_task(t) for t in self.task_names))
     set_("worlds", {tasks: envs.make_world(tuple(self.specs[i] for i in tasks), self.backend)
@@ -96,7 +93,7 @@ class Trainer:
                   for i, spec in enumerate(self.specs) if i not in in_world})
     set_("algos", tuple(algos.make(a, self.config, self.specs) for a in self.algo_names))
     set_("optimizer", optax.adam(self.config.learning_rate))
-    set_("mesh", _seed_mesh(self.devices, self.config.seeds))
+    set_("mesh", _seed_mesh(self.devices))
     chunk = self._run_chunk
     if self.mesh is not None:
       spec = jax.sharding.PartitionSpec("seeds")
@@ -261,14 +258,27 @@ class Trainer:
     return jax.vmap(lambda s: jax.lax.scan(self._update, s, None, length=n))(state)
 
 
-def _seed_mesh(devices: int, seeds: int):
+def check_placement(backend: str, devices: int, seeds: int) -> None:
+  """Refuses, with what to do instead, a backend that is unknown or not installed here, one whose
+  physics lives on one device (a warp env puts its model on the GPU) given several, and seeds that
+  do not split evenly over the devices. Cheap: callers run it before anything is built or measured."""
+  entry = envs.backends.get(backend)
   if devices == 1:
-    return None
+    return
+  if entry.one_device:
+    raise ValueError(f"the {backend} backend runs on one device; use --devices 1, or a backend "
+                     f"that shards: {', '.join(n for n, e in envs.backends.REGISTRY.items() if not e.one_device)}")
   available = jax.local_devices()
   if devices < 1 or devices > len(available):
     raise ValueError(f"--devices {devices}: this host has {len(available)} "
                      f"{available[0].platform} device(s); choose 1 to {len(available)}")
   if seeds % devices:
     raise ValueError(f"{seeds} seeds do not split evenly over {devices} devices; use a multiple of {devices}")
+
+
+def _seed_mesh(devices: int):
+  """The mesh that shards seeds over `devices` local devices (check_placement has checked them)."""
+  if devices == 1:
+    return None
   import numpy as np
-  return jax.sharding.Mesh(np.array(available[:devices]), ("seeds",))
+  return jax.sharding.Mesh(np.array(jax.local_devices()[:devices]), ("seeds",))

@@ -1,4 +1,4 @@
-"""Shared command-line plumbing: the subcommand registry and argument checks."""
+"""Shared command-line plumbing: argument checks (the subcommands are listed in bench/__main__.py)."""
 
 from __future__ import annotations
 

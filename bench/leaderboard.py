@@ -36,11 +36,13 @@ def load_runs(root: Path, left_out: list[str] | None = None) -> list[dict]:
   for p in sorted((root / "runs").glob("*.json")):
     run = results.load_json(p, "run")
     recorded = run.get("task_revisions", {})   # files from before revisions: revision 1
-    now = {t: envs.parse_task(t).revision for t in run["tasks"]}
+    unknown = [t for t in run["tasks"] if t not in envs.TASKS]   # a task (or family) since removed
+    now = {t: envs.parse_task(t).revision for t in run["tasks"] if t not in unknown}
     stale = [f"{t} revision {recorded.get(t, 1)} (now {r})" for t, r in now.items() if r != recorded.get(t, 1)]
     # A seed freezes on all its tasks at once, so the first task's curves tell.
     scoreless = all(frozen_before_first_point(c) for c in run["curves"][run["tasks"][0]]["return"])
-    why = ("every seed went non-finite before its first curve point (see its 'nonfinite' entries)"
+    why = (f"made on {', '.join(unknown)}, which linkarm no longer defines" if unknown
+           else "every seed went non-finite before its first curve point (see its 'nonfinite' entries)"
            if scoreless else f"made on {', '.join(stale)}" if stale else None)
     if why:
       print(f"left out {p.name}: {why}", file=sys.stderr)
@@ -137,11 +139,15 @@ def final(curve: np.ndarray) -> np.ndarray:
 
 
 def smooth(curve: np.ndarray) -> np.ndarray:
-  """Trailing moving average over the last 5% of the points (at least 1), along the last axis:
-  reads a success level off the trend, not off one lucky episode."""
-  k = max(1, curve.shape[-1] // 20)
-  c = np.cumsum(np.pad(curve, [(0, 0)] * (curve.ndim - 1) + [(k, 0)], mode="edge"), axis=-1)
-  return (c[..., k:] - c[..., :-k]) / k
+  """Centred moving average over 5% of the points (at least 1; the window shrinks to what there is
+  at either end), along the last axis: reads a success level off the trend, not off one lucky
+  episode. Centred, since a trailing window would read every level late by half the window."""
+  n = curve.shape[-1]
+  k = max(1, n // 20)
+  i = np.arange(n)
+  lo, hi = np.maximum(i - (k - 1) // 2, 0), np.minimum(i + k // 2 + 1, n)
+  c = np.cumsum(np.pad(curve, [(0, 0)] * (curve.ndim - 1) + [(1, 0)]), axis=-1)   # c[..., j]: sum of the first j
+  return (c[..., hi] - c[..., lo]) / (hi - lo)
 
 
 def area_under(curve: np.ndarray, episodes: np.ndarray) -> np.ndarray:

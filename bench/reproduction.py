@@ -231,8 +231,8 @@ def control(runs, indexes, backend) -> list[str]:
   """A2C against MT-AC at alpha = 0, whose agents get exactly A2C's gradients (tested): the same
   algorithm twice, so their gap shows how far two runs differ by chance at this seed count. Each
   twin is set against the A2C run of its own protocol (a cell says when their seeds differ)."""
-  twins = [r for r in runs if r["backend"] == backend and r["algo"] == "mtac" and not r["reduced"]
-           and leaderboard.run_alpha(r) == 0.0]
+  twins = [r for r in runs if r["backend"] == backend and not r["reduced"] and leaderboard.is_alpha_variant(r)
+           and leaderboard.run_alpha(r) == 0.0]   # every other setting at the paper's: A2C's twin
   lines = []
   for twin in sorted(twins, key=lambda r: (_protocol(r), r["run_id"])):
     idx = indexes.get(_protocol(twin), {})

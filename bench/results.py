@@ -21,7 +21,7 @@ SCHEMA_VERSION = 1
 KINDS = ("run", "speed", "parity")
 # What the readers (leaderboard, plots, render, speed merging) index without checking.
 REQUIRED = {"run": ("run_id", "algo", "tasks", "family", "backend", "config", "curves", "reduced",
-                    "episodes_per_task", "device"),
+                    "episodes_per_task", "device", "versions"),
             "speed": ("rows", "device", "versions"),
             "parity": ("rows",)}
 PACKAGES = ("jax", "jaxlib", "optax", "flax", "numpy", "mujoco", "mujoco-mjx", "mujoco-warp",
@@ -81,6 +81,9 @@ def code_version() -> dict[str, Any]:
                             timeout=10, check=True).stdout.strip()
     dirty = subprocess.run(git + ["diff", "--quiet", "HEAD", "--", *CODE_DIRS],
                            capture_output=True, timeout=10).returncode != 0
+    # An untracked file there runs too (a plugin registers itself on import): that is dirty as well.
+    dirty = dirty or bool(subprocess.run(git + ["ls-files", "--others", "--exclude-standard", "--", *CODE_DIRS],
+                                         capture_output=True, text=True, timeout=10, check=True).stdout.strip())
   except (OSError, subprocess.SubprocessError):
     return {"commit": None, "dirty": None, "source": source}
   return {"commit": commit, "dirty": dirty, "source": source}
@@ -159,17 +162,24 @@ def mergeable_rows(path: Path, kind: str, here: dict) -> list[dict]:
   old = load_json(path, kind)
   if (old.get("device"), old.get("versions")) != (here["device"], here["versions"]) or "relabelled" in old:
     return []
-  return [{**r, "command": r.get("command", old.get("command"))} for r in old["rows"]]
+  return [{**r, "command": r.get("command", old.get("command")), "source": r.get("source", _source_of(old))}
+          for r in old["rows"]]
+
+
+def _source_of(doc: dict) -> str:
+  """The code hash (source_hash) a results file records; files from before it name none."""
+  return (doc.get("code") or {}).get("source") or "not recorded"
 
 
 def write_merged(path: Path, kind: str, rows: list[dict], key, complete: bool, **fields) -> Path:
   """Write `rows` to `path`, keeping the rows of an earlier file there that this call does not
   re-measure (same `key(row)`), when that file came from the same device and package versions: a
   matrix can be filled in over several calls, and a call cut short loses only its own unfinished
-  points. Every row records the command that measured it; `complete` says whether this call got
-  to its end."""
+  points. Every row records the command and the code (source_hash) that measured it, since the
+  file's own `code` is the last call's; `complete` says whether this call got to its end."""
   here = provenance()
-  rows = [{**r, "command": r.get("command", here["command"])} for r in rows]
+  rows = [{**r, "command": r.get("command", here["command"]), "source": r.get("source", _source_of(here))}
+          for r in rows]
   done, earlier = {key(r) for r in rows}, mergeable_rows(path, kind, here)
   kept = [r for r in earlier if key(r) not in done]
   # Said at the first write, which replaces that file (later writes find this call's own rows).

@@ -31,7 +31,7 @@ import algos
 import envs
 from envs.arm import FRAME_SKIP
 from bench import results
-from bench.cli import parse_list, positive_int, refuse_repeats
+from bench.cli import UsageError, parse_list, positive_int, refuse_repeats
 
 DEFAULT_BATCHES = "1,64,1024,16384,131072"
 
@@ -98,6 +98,28 @@ def measure_point(task: str, backend: str, batch: int, steps: int) -> dict:
     traceback.print_exc()
     return {"task": task, "backend": backend, "batch": batch, "valid": False,
             "failed": results.failure_text(e)}
+
+
+def physics_matrix(backend: str, tasks, batches, steps: int, path: Path | None, resume: bool = False) -> list[dict]:
+  """`measure_point` for every task and batch of one backend, a progress line each. With a path,
+  every point is merged into that file as soon as it is measured (atomically: a run cut short keeps
+  what it measured) and the file is marked complete at the end; with `resume`, the points the file
+  already holds from this device and these versions are skipped (failed ones are measured again)."""
+  measured = {_POINT["physics"](r) for r in results.mergeable_rows(path, "speed", results.provenance())
+              if "failed" not in r} if path and resume else set()
+  rows = []
+  for task in tasks:
+    for b in batches:
+      if _POINT["physics"]({"task": task, "batch": b}) in measured:
+        print(f"{backend:>16} {task:<10} B={b:<7} measured already (--resume)", flush=True)
+        continue
+      rows.append(row := measure_point(task, backend, b, steps))
+      if path and "unsupported" not in row:
+        write_merged(path, rows, complete=False)
+      print_point(row)
+  if path:
+    print(f"wrote {write_merged(path, rows, complete=True)}" if rows else f"{backend}: nothing measured")
+  return rows
 
 
 def print_point(row: dict) -> None:
@@ -178,19 +200,22 @@ def measure_training(family: str, backend: str, num_envs: int, updates: int, alg
 def add_parser(sub):
   p = sub.add_parser("speed", help="steps/s per backend/task/batch -> results/speed/<card>/")
   p.add_argument("--backend", default=envs.DEFAULT_BACKEND, help="comma list of backends")
-  p.add_argument("--tasks", default="reacher-2,insert-2,grasp-2")
+  # The defaults of each mode's own flags are filled in by main (PHYSICS_DEFAULTS, TRAIN_DEFAULTS),
+  # so that a flag given in the other mode is refused rather than silently ignored.
+  p.add_argument("--tasks", default=None, help=f"comma list (default {PHYSICS_DEFAULTS['tasks']})")
   p.add_argument("--batch", default=DEFAULT_BATCHES,
                  help="comma list of batch sizes (worlds); with --train, episodes per task per update")
-  p.add_argument("--steps", type=positive_int, default=100, help="control steps per measurement")
+  p.add_argument("--steps", type=positive_int, default=None, help="control steps per measurement (default 100)")
   p.add_argument("--no-rollout", action="store_true", help="skip the mujoco.rollout baseline")
   p.add_argument("--train", action="store_true", help="measure training throughput instead")
-  p.add_argument("--algo", default=",".join(algos.ALGOS))
-  p.add_argument("--families", default="reacher")
-  p.add_argument("--updates", type=positive_int, default=5)
-  p.add_argument("--seeds", type=positive_int, default=1, help="with --train: seeds per program (vmapped)")
+  p.add_argument("--algo", default=None, help="with --train: comma list (default: all)")
+  p.add_argument("--families", default=None, help="with --train: comma list (default reacher)")
+  p.add_argument("--updates", type=positive_int, default=None, help="with --train: updates measured (default 5)")
+  p.add_argument("--seeds", type=positive_int, default=None,
+                 help="with --train: seeds per program (vmapped; default 1)")
   p.add_argument("--together", action="store_true",
                  help="with --train: the listed algorithms as one program, as the study trains them")
-  p.add_argument("--fuse-tasks", default="off",
+  p.add_argument("--fuse-tasks", default=None,
                  help="with --train: comma list of off, on, world: a family's tasks stepped one after "
                       "another, in one scan, or as one physics world (algos/train.py Trainer.fuse_tasks, "
                       "share_world)")
@@ -200,9 +225,31 @@ def add_parser(sub):
   p.set_defaults(run=main)
 
 
+PHYSICS_DEFAULTS = {"tasks": "reacher-2,insert-2,grasp-2", "steps": 100, "no_rollout": False}
+TRAIN_DEFAULTS = {"algo": ",".join(algos.ALGOS), "families": "reacher", "updates": 5, "seeds": 1,
+                  "together": False, "fuse_tasks": "off"}
+
+
+def _fill_defaults(args: argparse.Namespace) -> argparse.Namespace:
+  """The mode's own flags with their defaults; a flag of the other mode, given, is refused."""
+  own, other = (TRAIN_DEFAULTS, PHYSICS_DEFAULTS) if args.train else (PHYSICS_DEFAULTS, TRAIN_DEFAULTS)
+  given = [f"--{k.replace('_', '-')}" for k in other if getattr(args, k) not in (None, False)]
+  if given:
+    raise UsageError(f"{', '.join(given)} {'apply' if len(given) > 1 else 'applies'} "
+                     f"{'without' if args.train else 'only with'} --train; leave "
+                     f"{'them' if len(given) > 1 else 'it'} out")
+  return argparse.Namespace(**{**vars(args), **{k: v for k, v in own.items() if getattr(args, k) in (None, False)}})
+
+
 def main(args: argparse.Namespace) -> None:
+  args = _fill_defaults(args)
   backends = parse_list(args.backend, envs.BACKENDS, "backend")
-  tasks = parse_list(args.tasks, envs.TASKS, "task")
+  for backend in backends:   # an uninstalled one is refused before any point is measured
+    try:
+      envs.backends.get(backend)
+    except ValueError as e:
+      raise UsageError(str(e)) from None
+  tasks = parse_list(args.tasks, envs.TASKS, "task") if not args.train else []
   try:
     batches = [int(b) for b in args.batch.split(",")]
   except ValueError:
@@ -234,20 +281,7 @@ def main(args: argparse.Namespace) -> None:
       print(f"wrote {write_merged(path, rows, complete=True, mode='train')}" if rows else f"{backend}: nothing measured")
     return
   for backend in backends:
-    path, rows = out / f"{backend}.json", []
-    measured = {_POINT["physics"](r) for r in results.mergeable_rows(path, "speed", results.provenance())
-                if "failed" not in r} if args.resume else set()
-    for task in tasks:
-      for b in batches:
-        if _POINT["physics"]({"task": task, "batch": b}) in measured:
-          print(f"{backend:>16} {task:<10} B={b:<7} measured already (--resume)", flush=True)
-          continue
-        rows.append(row := measure_point(task, backend, b, args.steps))
-        if "unsupported" not in row:
-          # Rewritten (atomically) after every point: a run cut short keeps what it measured.
-          write_merged(path, rows, complete=False)
-        print_point(row)
-    print(f"wrote {write_merged(path, rows, complete=True)}" if rows else f"{backend}: nothing measured")
+    physics_matrix(backend, tasks, batches, args.steps, out / f"{backend}.json", args.resume)
   if not args.no_rollout:   # the MuJoCo C baseline: once per call, in its own file
     rows = []
     for task in tasks:

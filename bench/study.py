@@ -73,18 +73,15 @@ def main(args: argparse.Namespace) -> None:
   train_cmd.refuse_to_start_over([train_cmd.checkpoint_path(job, root / "runs", checkpoints) for job in jobs],
                                  args.resume)
   if not args.no_speed:
-    batches = QUICK["batches"] if args.quick else tuple(int(b) for b in speed.DEFAULT_BATCHES.split(","))
-    rows = []
-    for task in (f"{f}-2" for f in (families[:1] if args.quick else families)):
-      for b in batches:
-        rows.append(row := speed.measure_point(task, args.backend, b, 50 if args.quick else 100))
-        speed.print_point(row)
+    tasks = [f"{f}-2" for f in (families[:1] if args.quick else families)]
     out = root / "speed" / results.card_slug()
     if args.quick:
+      rows = speed.physics_matrix(args.backend, tasks, QUICK["batches"], 50, path=None)
       results.write_json(out / f"{args.backend}_quick.json", "speed",
                          {"mode": "physics", "rows": rows, "reduced": True, **results.provenance()})
     else:   # merged into the backend's matrix, as `bench speed` does, never replacing its other points
-      speed.write_merged(out / f"{args.backend}.json", rows, complete=True)
+      speed.physics_matrix(args.backend, tasks, tuple(int(b) for b in speed.DEFAULT_BATCHES.split(",")), 100,
+                           out / f"{args.backend}.json", resume=args.resume)
   for job in jobs:
     for path in train_cmd.train(job, root / "runs", checkpoints, args.resume, progress=not args.no_progress):
       print(f"wrote {path}")

@@ -22,7 +22,7 @@ from tqdm import tqdm
 import algos
 import envs
 from algos.config import Config
-from algos.train import Trainer
+from algos.train import Trainer, check_placement
 from bench import checkpoint, results
 from bench.cli import UsageError, positive_int, refuse_repeats
 
@@ -83,10 +83,13 @@ def train(job: Job, out_dir: Path = results.ROOT / "runs", checkpoint_dir: Path 
           resume: bool = False, progress: bool = True) -> list[Path]:
   cfg = job.config
   finished = [Path(out_dir) / f"{algos.slug(spec)}_{job.run_id}.json" for spec in job.algos]
-  if resume and all(p.exists() for p in finished):   # results are written only when a run ends
+  ckpt = checkpoint_path(job, out_dir, checkpoint_dir)
+  # Results are written only when a run ends, and its checkpoint is deleted only after that: a
+  # checkpoint beside results is a newer run of the same id cut short (or one killed between the
+  # two), so it is resumed, never taken as finished.
+  if resume and not ckpt.exists() and all(p.exists() for p in finished):
     print(f"{job.run_id}: finished already ({', '.join(p.name for p in finished)}); nothing to resume")
     return finished
-  ckpt = checkpoint_path(job, out_dir, checkpoint_dir)
   refuse_to_start_over([ckpt], resume)
   # As few chunks of at most cfg.chunk updates as cover the run, all of one size (one compiled
   # program); the last chunk overshoots by less than one update per chunk, and the overshoot
@@ -279,7 +282,7 @@ def add_job_arguments(p: argparse.ArgumentParser, algo_default: str) -> None:
                  "carry overrides of its own config fields, e.g. mtac@alpha=0.25")
   p.add_argument("--backend", default=envs.DEFAULT_BACKEND, help=f"one of {', '.join(envs.BACKENDS)}")
   p.add_argument("--seeds", type=positive_int, default=None)
-  p.add_argument("--episodes", type=positive_int, default=None, help="episodes per task")
+  p.add_argument("--episodes", type=positive_int, default=None, help="episodes per task (rounded up to a whole number of updates of --num-envs each)")
   p.add_argument("--num-envs", type=positive_int, default=None, help="episodes per task per update")
   p.add_argument("--alpha", type=float, default=None, help="MT-AC's transfer weight")
   p.add_argument("--config", help="JSON file of config fields: the common ones (algos/config.py) and "
@@ -291,7 +294,7 @@ def add_job_arguments(p: argparse.ArgumentParser, algo_default: str) -> None:
                       "episode per update (envs/world.py); contact tasks differ at the solver's tolerance")
   p.add_argument("--resume", action="store_true", help="continue from each run's last checkpoint")
   p.add_argument("--checkpoint-dir", default=None,
-                 help="where a checkpoint is kept after every chunk (default: <runs>/../checkpoints)")
+                 help="where a checkpoint is kept after every chunk but the last (default: <runs>/../checkpoints)")
   p.add_argument("--no-progress", action="store_true")
 
 
@@ -373,12 +376,17 @@ def job_from_args(args, reduced: bool = False, **defaults) -> Job:
   if args.family:
     tasks = envs.family_tasks(args.family)
   else:
-    tasks = tuple(args.tasks.split(",")) if args.tasks else envs.family_tasks("reacher")
+    tasks = (tuple(t.strip() for t in args.tasks.split(",") if t.strip()) if args.tasks is not None
+             else envs.family_tasks("reacher"))
+    if not tasks:
+      raise UsageError(f"--tasks {args.tasks!r} names no task; valid tasks: {', '.join(envs.TASKS)}")
     for t in tasks:
       envs.parse_task(t)   # an unknown task or link count says what is valid
     refuse_repeats(tasks, "task")
-  if args.backend not in envs.BACKENDS:
-    raise UsageError(f"unknown backend {args.backend!r}; valid backends: {', '.join(envs.BACKENDS)}")
+  try:   # an unknown or uninstalled backend, or devices it cannot use: before anything is built
+    check_placement(args.backend, args.devices, config.seeds)
+  except ValueError as e:
+    raise UsageError(str(e)) from None
   lengths = [envs.parse_task(t).episode_length for t in tasks]
   if args.share_world and len(set(lengths)) == len(lengths):
     raise UsageError(f"--share-world: no two of {', '.join(tasks)} have one episode length, so no world is "

@@ -43,6 +43,11 @@ BAD = [
     (["parity", "--tasks", "grasp-1"], "valid"),
     (["speed", "--steps", "0"], "must be a positive integer"),
     (["speed", "--train", "--updates", "0"], "must be a positive integer"),
+    (["speed", "--seeds", "2", "--together"], "--seeds, --together apply only with --train; leave them out"),
+    (["speed", "--train", "--tasks", "reacher-2"], "--tasks applies without --train; leave it out"),
+    (["train", "--tasks", ","], "names no task; valid tasks: reacher-2"),
+    (["train", "--devices", "2", "--seeds", "3"], "--devices 2: this host has 1 cpu device(s)"),
+    (["run", "--devices", "2"], "--devices 2: this host has 1 cpu device(s)"),   # before any speed point
     (["parity", "--steps", "0"], "must be a positive integer"),
     (["run", "--devices", "0", "--no-speed"], "must be a positive integer"),
     (["render", "--task", "reacher-2", "--steps", "0"], "must be a positive integer"),

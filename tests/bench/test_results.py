@@ -53,6 +53,12 @@ def test_runs_of_an_earlier_task_revision_are_left_out_and_listed(root, capsys):
       "`old_grasp.json`: made on grasp-2 revision 1 (now 3), grasp-3 revision 1 (now 3), grasp-4 revision 1 (now 3)"]
   assert main(["leaderboard", "--results", str(root)]) == 0
   assert "## Runs left out\n\n- `old_grasp.json`" in (root / "LEADERBOARD.md").read_text()
+  # A run of a task linkarm no longer defines (a family removed) is left out too, not a traceback.
+  gone = {**new, "tasks": ["pusher-2"], "curves": {"pusher-2": new["curves"]["grasp-2"]}}
+  results.write_json(root / "runs" / "gone.json", "run", gone)
+  left_out = []
+  leaderboard.load_runs(root, left_out)
+  assert "`gone.json`: made on pusher-2, which linkarm no longer defines" in left_out
 
 
 def test_a_revised_task_changes_the_run_id_and_only_then():
@@ -175,6 +181,14 @@ def test_speed_points_merge_over_calls(tmp_path, monkeypatch, capsys):
   assert [(r["task"], r["batch"], r["env_steps_per_s"]) for r in rows] == [
       ("reacher-2", 8, 4.0), ("reacher-2", 64, 3.0), ("reacher-3", 64, 1.0)]
   assert all(r["command"] for r in rows)
+  # Each row names the code that measured it: a point kept from an earlier call keeps its own.
+  assert {r["source"] for r in rows} == {results.source_hash()}
+  doc = json.loads(path.read_text())
+  path.write_text(json.dumps({**doc, "rows": [{k: v for k, v in r.items() if k != "source"} for r in doc["rows"]],
+                              "code": {**doc["code"], "source": "0123456789ab"}}))
+  speed.write_merged(path, [point("reacher-2", 8, 6.0)], complete=True)
+  assert [r["source"] for r in results.load_json(path, "speed")["rows"]] == [
+      results.source_hash(), "0123456789ab", "0123456789ab"]
   real = results.versions
   monkeypatch.setattr(results, "versions", lambda: {**real(), "mujoco": "other"})
   capsys.readouterr()
@@ -378,6 +392,17 @@ def test_paired_seeds_are_resampled_together():
   assert leaderboard.contrast_ci([(1, x + 0.1, ids), (-1, x, other)])[1:] == pytest.approx((lo, hi))
   with pytest.raises(ValueError, match="8 seeds was given 7 seed ids"):
     leaderboard.contrast_ci([(1, x, ids[:7])])
+
+
+def test_smoothing_is_centred_so_a_level_is_not_read_late():
+  """A step from 0 to 1 at point 100 of 200 stays at point 100 (a trailing window of 10 points
+  would put its midpoint 5 points late); the ends average what they have."""
+  step = np.r_[np.zeros(100), np.ones(100)]
+  smoothed = leaderboard.smooth(step[None])[0]
+  assert smoothed[:95].max() == 0 and smoothed[105:].min() == 1 and 0 < smoothed[99] <= 0.5 <= smoothed[100] < 1
+  assert np.allclose(leaderboard.smooth(np.arange(5.0)), np.arange(5.0))   # one point: itself
+  ramp = leaderboard.smooth(np.arange(40.0))   # a linear curve stays linear inside, window 2
+  assert np.allclose(ramp[:-1], np.arange(39.0) + 0.5) and ramp[-1] == 39
 
 
 def test_episodes_to_a_level_reads_where_the_curve_stays_not_where_it_first_touches():

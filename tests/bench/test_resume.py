@@ -82,6 +82,14 @@ def test_sigkill_then_resume_gives_the_same_curves(tmp_path):
   assert proc.returncode == 0 and "finished already" in out, out
   assert {p: p.stat().st_mtime_ns for p in killed.glob("*.json")} == before
 
+  # A checkpoint beside finished results (a newer run of the same id cut short, or a kill between
+  # the results and the checkpoint's removal) is resumed, not taken for finished.
+  ckpt.write_bytes(written)
+  proc = train(killed, "--checkpoint-dir", str(ckpts), "--resume")
+  out = proc.communicate(timeout=600)[0]
+  assert proc.returncode == 0 and "resumed" in out and "finished already" not in out, out
+  assert curves(killed) == curves(straight) and not ckpt.exists()
+
 
 def test_a_checkpoint_that_does_not_fit_the_run_is_refused_in_words(tmp_path):
   import jax.numpy as jnp
