@@ -259,7 +259,9 @@ def render(runs) -> str:
            "percentile interval covers about 85%; the scores of one seed across algorithms are resampled "
            "together, since they drew the same random numbers). A claim made of k comparisons holds when the 95% CI of every "
            "difference it states lies on its side of 0 (for \"about equal\", above minus a stated margin), "
-           "does not hold when one difference's (1 - 0.05/k) CI (Bonferroni) lies wholly on the other side, "
+           "does not hold when one difference's (1 - 0.05/k) CI (Bonferroni) lies wholly on the other side "
+           f"(its tails, expanded at few seeds, can lie beyond what {leaderboard.BOOTSTRAP} resamples resolve: "
+           "then the interval is the resamples' whole range, which makes \"does not hold\" conservative), "
            "and is not settled otherwise; claims about levels compare means. Each claim is judged on runs of "
            "one protocol (episodes per update, episode budget, seeds), the most faithful to the paper's that "
            "has every run it needs; the protocol column names it.", "",
