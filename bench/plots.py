@@ -23,6 +23,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 import algos  # noqa: E402
+import envs  # noqa: E402
 from bench import leaderboard, results  # noqa: E402
 
 COLOURS = {"mtac": "tab:red", "a2c": "tab:blue", "distral-1col": "tab:green", "distral-2col": "tab:orange"}
@@ -88,8 +89,18 @@ def _per_update(run: dict) -> int:
   return run["config"].get("num_envs", 1)
 
 
-def _suffix(per_update: int) -> str:
-  return "" if per_update == 1 else f"_E{per_update}"
+def _protocol(run: dict) -> tuple[int, int]:
+  """(episodes per update, episode budget): the runs of one figure share both (leaderboard's
+  most_seeded keeps runs of other budgets apart, and so must the figures)."""
+  return _per_update(run), run["episodes_per_task"]
+
+
+def _suffix(run: dict) -> str:
+  """A figure's file name names a protocol other than the study's: "_E10" for 10 episodes per
+  update, "_6000ep" for a budget other than the family's (a --quick run is named "_quick" instead)."""
+  per_update, episodes = _protocol(run)
+  study = run["reduced"] or episodes == envs.FAMILIES[run["family"]].study_episodes
+  return ("" if per_update == 1 else f"_E{per_update}") + ("" if study else f"_{episodes}ep")
 
 
 def _backend_file(run: dict) -> str:
@@ -105,9 +116,9 @@ def family_curves(runs: list[dict], out: Path) -> list[Path]:
   groups = defaultdict(list)
   for r in runs:
     if r.get("family") and leaderboard.is_paper_algorithm(r):
-      groups[(r["family"], _backend_file(r), _per_update(r), r["reduced"])].append(r)
+      groups[(r["family"], _backend_file(r), _protocol(r), r["reduced"])].append(r)
   paths = []
-  for (family, backend_file, per_update, reduced), group in sorted(groups.items()):
+  for (family, backend_file, (per_update, _), reduced), group in sorted(groups.items()):
     tasks = _by_links({t for r in group for t in r["tasks"]})
     fig, axes = plt.subplots(2, len(tasks), figsize=(4.2 * len(tasks), 6.5), squeeze=False)
     for r in sorted(group, key=lambda r: r["algo"]):
@@ -127,7 +138,7 @@ def family_curves(runs: list[dict], out: Path) -> list[Path]:
     axes[0, 0].legend(fontsize=8)
     fig.suptitle(f"{family} on {leaderboard.backend_label(group[0])}, {_seeds(group)} seeds, "
                  f"{per_update} episode(s) per update, mean and 95% band" + (" (REDUCED --quick run)" if reduced else ""))
-    paths.append(_save(fig, out / f"curves_{family}_{backend_file}{_suffix(per_update)}{'_quick' if reduced else ''}.png"))
+    paths.append(_save(fig, out / f"curves_{family}_{backend_file}{_suffix(group[0])}{'_quick' if reduced else ''}.png"))
   return paths
 
 
@@ -135,9 +146,9 @@ def alpha_sweep(runs: list[dict], out: Path) -> list[Path]:
   groups = defaultdict(list)
   for r in runs:
     if leaderboard.is_alpha_variant(r) and not r["reduced"]:
-      groups[(r["family"], _backend_file(r), _per_update(r))].append(r)
+      groups[(r["family"], _backend_file(r), _protocol(r))].append(r)
   paths = []
-  for (family, backend_file, per_update), group in sorted(groups.items()):
+  for (family, backend_file, _), group in sorted(groups.items()):
     alphas = sorted({leaderboard.run_alpha(r) for r in group})
     if len(alphas) < 2:
       continue
@@ -148,7 +159,7 @@ def alpha_sweep(runs: list[dict], out: Path) -> list[Path]:
       lines.append((r, f"alpha {alpha:g}", colours[alphas.index(alpha)]))
     paths.append(_success_row(
         lines, f"MT-AC on {family} ({leaderboard.backend_label(group[0])}): the transfer weight alpha "
-        "(0 = A2C's advantage)", out / f"alpha_{family}_{backend_file}{_suffix(per_update)}.png"))
+        "(0 = A2C's advantage)", out / f"alpha_{family}_{backend_file}{_suffix(group[0])}.png"))
   return paths
 
 
@@ -156,15 +167,15 @@ def backend_comparison(runs: list[dict], out: Path) -> list[Path]:
   groups = defaultdict(list)
   for r in runs:
     if r.get("family") and not r["reduced"] and leaderboard.is_paper_algorithm(r):
-      groups[(r["algo"], r["family"], _per_update(r))].append(r)
+      groups[(r["algo"], r["family"], _protocol(r))].append(r)
   paths = []
-  for (algo, family, per_update), group in sorted(groups.items()):
+  for (algo, family, _), group in sorted(groups.items()):
     if len({leaderboard.backend_label(r) for r in group}) < 2:
       continue
     lines = [(r, leaderboard.backend_label(r), f"C{k}")
              for k, r in enumerate(sorted(group, key=leaderboard.backend_label))]
     paths.append(_success_row(lines, f"{algo} on {family}: the same study on different physics",
-                              out / f"backends_{algo}_{family}{_suffix(per_update)}.png"))
+                              out / f"backends_{algo}_{family}{_suffix(group[0])}.png"))
   return paths
 
 
@@ -218,7 +229,7 @@ def most_seeded(runs: list[dict]) -> list[dict]:
   best = {}
   for r in runs:
     key = (leaderboard.algo_label(r), r.get("family"), tuple(r["tasks"]), leaderboard.backend_label(r),
-           _per_update(r), r["reduced"], r["episodes_per_task"])
+           _protocol(r), r["reduced"])
     if key not in best or _seed_count(r) > _seed_count(best[key]):
       best[key] = r
   return sorted(best.values(), key=lambda r: r["run_id"])

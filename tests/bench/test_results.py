@@ -164,9 +164,16 @@ def test_unusable_results_files_are_rejected_in_one_line(root, content, message,
 
 
 def test_plots_are_written(root, capsys):
+  """A figure per family, backend and protocol: the fake runs' 100-episode budget is not Reacher's
+  3000, so their file says so; a run of another budget gets its own figure, not a second band."""
   assert main(["plot", "--results", str(root)]) == 0
   names = sorted(p.name for p in (root / "plots").iterdir())
-  assert names == ["curves_reacher_mjx.png", "curves_reacher_mjx_quick.png"]
+  assert names == ["curves_reacher_mjx_100ep.png", "curves_reacher_mjx_quick.png"]
+  study = fake_run("mtac", points=600)   # 3000 episodes, the study's budget
+  results.write_json(root / "runs" / "mtac_3000.json", "run", {**study, "run_id": "mtac_y"})
+  assert main(["plot", "--results", str(root)]) == 0
+  names = sorted(p.name for p in (root / "plots").iterdir())
+  assert names == ["curves_reacher_mjx.png", "curves_reacher_mjx_100ep.png", "curves_reacher_mjx_quick.png"]
 
 
 def test_speed_points_merge_over_calls(tmp_path, monkeypatch, capsys):
