@@ -261,7 +261,8 @@ def _write(job, trainer, logs, failure, params, timing, out_dir) -> list[Path]:
         **results.provenance(),
     }
     path = results.write_json(out_dir / f"{payload['run_id']}.json", "run", payload)
-    # Seed 0's final parameters, for `bench render --run` (a few hundred kB at most).
+    # Seed 0's final parameters, for `bench render --run` (a few hundred kB at most): after every
+    # update that ran, the last chunk's overshoot (fewer updates than there are chunks) included.
     checkpoint.save_tree(path.with_suffix(".params.npz"), jax.tree.map(lambda x: x[0], params[a]))
     paths.append(path)
   ran, compile_s = timing["chunks_this_session"], timing["first_chunk_with_compile_s"]
