@@ -129,10 +129,10 @@ def test_alpha_sweep_and_cross_backend_ranking(tmp_path, capsys):
   assert lead > 0.2   # 0.9 - 0.5 with noise; the others would give about -0.3 and -0.4
   assert main(["plot", "--results", str(tmp_path)]) == 0
   names = sorted(p.name for p in (tmp_path / "plots").iterdir())
-  # The one-world run is its own figure and its own line in the backends' figure, named as in the board.
-  assert names == ["alpha_reacher_mjx.png", "backends_a2c_reacher.png", "backends_mtac_reacher.png",
-                   "curves_reacher_mjx.png", "curves_reacher_mjx_E10.png", "curves_reacher_warp.png",
-                   "curves_reacher_warp_world.png"]
+  # The one-world run is its own figure and its own line in the backends' figure, named as in the board
+  # (every name says "_100ep": the fake runs' budget, not Reacher's 3000).
+  assert names == [f"{n}_100ep.png" for n in ("alpha_reacher_mjx", "backends_a2c_reacher", "backends_mtac_reacher",
+                   "curves_reacher_mjx", "curves_reacher_mjx_E10", "curves_reacher_warp", "curves_reacher_warp_world")]
   assert "| reacher-2 | mtac | warp (one world) |" in board
 
 
