@@ -85,14 +85,10 @@ def _seed_count(run: dict) -> int:
   return len(run["curves"][run["tasks"][0]]["success"])
 
 
-def _per_update(run: dict) -> int:
-  return run["config"].get("num_envs", 1)
-
-
 def _protocol(run: dict) -> tuple[int, int]:
   """(episodes per update, episode budget): the runs of one figure share both (leaderboard's
   most_seeded keeps runs of other budgets apart, and so must the figures)."""
-  return _per_update(run), run["episodes_per_task"]
+  return run["config"].get("num_envs", 1), run["episodes_per_task"]
 
 
 def _suffix(run: dict) -> str:

@@ -79,11 +79,9 @@ def code_version() -> dict[str, Any]:
     git = ["git", "-C", str(root)]
     commit = subprocess.run(git + ["rev-parse", "--short=12", "HEAD"], capture_output=True, text=True,
                             timeout=10, check=True).stdout.strip()
-    dirty = subprocess.run(git + ["diff", "--quiet", "HEAD", "--", *CODE_DIRS],
-                           capture_output=True, timeout=10).returncode != 0
-    # An untracked file there runs too (a plugin registers itself on import): that is dirty as well.
-    dirty = dirty or bool(subprocess.run(git + ["ls-files", "--others", "--exclude-standard", "--", *CODE_DIRS],
-                                         capture_output=True, text=True, timeout=10, check=True).stdout.strip())
+    # Changed, staged or untracked (an untracked file runs too: a plugin registers itself on import).
+    dirty = bool(subprocess.run(git + ["status", "--porcelain", "--", *CODE_DIRS],
+                                capture_output=True, text=True, timeout=10, check=True).stdout.strip())
   except (OSError, subprocess.SubprocessError):
     return {"commit": None, "dirty": None, "source": source}
   return {"commit": commit, "dirty": dirty, "source": source}
