@@ -107,9 +107,11 @@ def markdown(rows: list[dict]) -> str:
 def add_parser(sub):
   p = sub.add_parser("parity", help="every backend vs MuJoCo C -> results/parity.{json,md}")
   p.add_argument("--backends", default=None, help="comma list (default: all available but mujoco)")
-  p.add_argument("--tasks", default=",".join(envs.TASKS))
-  p.add_argument("--steps", type=positive_int, default=150)
-  p.add_argument("--out", default=str(results.ROOT))
+  p.add_argument("--tasks", default=",".join(envs.TASKS), help="comma list (default: every task)")
+  p.add_argument("--steps", type=positive_int, default=150,
+                 help="control steps per rollout from the shared start states (default: 150)")
+  p.add_argument("--out", default=str(results.ROOT),
+                 help="folder that gets parity.json and parity.md (default: results/)")
   p.set_defaults(run=main)
 
 

@@ -215,7 +215,7 @@ def speed(docs: list[dict], out: Path) -> list[Path]:
 
 def add_parser(sub):
   p = sub.add_parser("plot", help="write results/plots/*.png from results files")
-  p.add_argument("--results", default=str(results.ROOT))
+  results.add_results_argument(p)
   p.set_defaults(run=main)
 
 

@@ -33,6 +33,13 @@ class ResultsError(ValueError):
   """A results file that cannot be used; the message says which and why."""
 
 
+def add_results_argument(parser) -> None:
+  """`--results`, the folder every reading and reporting command shares."""
+  parser.add_argument("--results", default=str(ROOT),
+                      help="the results folder: runs/ and speed/ under it, reports and plots "
+                           "written to it (default: results/)")
+
+
 def versions() -> dict[str, str]:
   out = {"python": platform.python_version()}
   for name in PACKAGES:

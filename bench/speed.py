@@ -225,7 +225,7 @@ def add_parser(sub):
   p.set_defaults(run=main)
 
 
-PHYSICS_DEFAULTS = {"tasks": "reacher-2,insert-2,grasp-2", "steps": 100, "no_rollout": False}
+PHYSICS_DEFAULTS = {"tasks": ",".join(f"{family}-2" for family in envs.FAMILIES), "steps": 100, "no_rollout": False}
 TRAIN_DEFAULTS = {"algo": ",".join(algos.ALGOS), "families": "reacher", "updates": 5, "seeds": 1,
                   "together": False, "fuse_tasks": "off"}
 

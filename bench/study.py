@@ -1,6 +1,6 @@
 """`python -m bench run --backend B [--quick]`: the suite for one backend.
 
-Speed points, then the four algorithms on the three families (each family's 2-, 3- and 4-link
+Speed points, then the four algorithms on every family (the study's three and any of your own; each family's 2-, 3- and 4-link
 tasks trained together, as in the paper; A2C's agents share nothing, so it is single-task A2C),
 with the paper's budgets (Reacher 3000 episodes, Insert and Grasp 5000; 20 seeds), writing
 results/runs/; then the leaderboard and the plots.
@@ -34,7 +34,7 @@ def add_parser(sub):
   p.add_argument("--alpha-sweep", nargs="?", const="0,0.25,0.5,0.75,1", default=None,
                  help="also train MT-AC at each of these alphas (default list: 0,0.25,0.5,0.75,1)")
   p.add_argument("--no-speed", action="store_true")
-  p.add_argument("--results", default=str(results.ROOT))
+  results.add_results_argument(p)
   p.set_defaults(run=main)
 
 

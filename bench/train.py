@@ -305,7 +305,9 @@ def add_parser(sub):
   group = p.add_mutually_exclusive_group()
   group.add_argument("--tasks", help="comma list of tasks")
   group.add_argument("--family", choices=sorted(envs.FAMILIES), help="the family's 2/3/4-link tasks")
-  p.add_argument("--out", default=str(results.ROOT / "runs"))
+  p.add_argument("--out", default=str(results.ROOT / "runs"),
+                 help="the runs folder (default: results/runs/); `leaderboard --results` takes the "
+                      "folder above it")
   p.set_defaults(run=main)
 
 

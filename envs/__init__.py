@@ -4,7 +4,7 @@
     state = jax.jit(env.reset)(jax.random.key(0))
     state = jax.jit(env.step)(state, jnp.zeros(env.action_size))
 
-`TASKS` names the nine tasks, `BACKENDS` the physics backends; a family or backend is one file
+`TASKS` names the tasks (the study's nine first, then any family of a user's own file), `BACKENDS` the physics backends; a family or backend is one file
 that registers itself (envs/reacher.py, envs/backends/mjx.py, ...).
 """
 

@@ -33,6 +33,7 @@ class LinkArmEnv(Env):
     self.time_limit = time_limit
     self.backend_name = backends.get(backend).name
     self.mj_model = mujoco.MjModel.from_xml_string(task.mjcf())
+    task.check_model(self.mj_model)
     self.physics = backends.get(backend).make(self.mj_model, FRAME_SKIP)
 
   @property

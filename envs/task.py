@@ -88,6 +88,28 @@ class TaskSpec(abc.ABC):
     return distance
 
   # --- shared by every family ------------------------------------------------------------------
+  def check_model(self, mj_model) -> None:
+    """Refuses, naming the spec attribute at fault, a model or spec whose sizes disagree (a new
+    family's `n_extras`, `n_extra_actions` or `initial_state` off by some entries would otherwise
+    fail deep inside a backend, or only when training pads the observation)."""
+    if mj_model.nu != self.action_size:
+      raise ValueError(
+          f"{self.name}: the MJCF has {mj_model.nu} actuators but the spec says {self.action_size} "
+          f"({self.n_links} joint motors + n_extra_actions = {self.n_extra_actions}); set "
+          f"n_extra_actions to {mj_model.nu - self.n_links}")
+    qpos, qvel = jax.eval_shape(self.initial_state, jax.random.key(0))
+    if qpos.shape != (mj_model.nq,) or qvel.shape != (mj_model.nv,):
+      raise ValueError(
+          f"{self.name}: initial_state must return the whole model's qpos ({mj_model.nq},) and qvel "
+          f"({mj_model.nv},), arm joints first; it returned {qpos.shape} and {qvel.shape}")
+    obs = jax.eval_shape(self.observe, qpos, qvel)
+    extras = jax.eval_shape(self.extras, qpos, qvel).shape
+    if extras != (self.n_extras,) or obs.shape != (self.observation_size,):
+      raise ValueError(
+          f"{self.name}: extras() has shape {extras} and the observation {obs.shape}, but the spec "
+          f"says n_extras = {self.n_extras} (observation ({self.observation_size},)); set n_extras "
+          f"to extras()'s size")
+
   @property
   def name(self) -> str:
     return f"{self.family}-{self.n_links}"

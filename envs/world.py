@@ -76,6 +76,7 @@ def _slices(model: mujoco.MjModel, tasks) -> list[tuple[slice, slice]]:
   out = []
   for task in tasks:
     own = mujoco.MjModel.from_xml_string(task.mjcf())
+    task.check_model(own)
     jnt = [model.joint(f"{task.name}/{own.joint(j).name}").id for j in range(own.njnt)]
     act = [model.actuator(f"{task.name}/{own.actuator(a).name}").id for a in range(own.nu)]
     q = model.jnt_qposadr[jnt]

@@ -100,6 +100,22 @@ def test_leaderboard_is_deterministic_and_keeps_quick_runs_apart(root, capsys):
   assert "| reacher-2 | a2c |" in quick.split("## Speed")[0]
 
 
+def test_leaderboard_keeps_runs_off_the_study_budget_apart(root, capsys):
+  """A run of another budget than its family's study_episodes (the fixture's are 100 episodes;
+  Reacher's study is 3000) is not ranked among the study's runs."""
+  assert main(["leaderboard", "--results", str(root)]) == 0
+  study, other = (root / "LEADERBOARD.md").read_text().split("## Reduced runs")[0].split(
+      "## Training at other budgets")
+  assert "No runs at the study's budgets yet." in study and "| reacher-2 | mtac |" in other
+  at_budget = {**fake_run("a2c", level=0.3), "run_id": "a2c_study", "episodes_per_task": 3000}
+  results.write_json(root / "runs" / "a2c_study.json", "run", at_budget)
+  assert main(["leaderboard", "--results", str(root)]) == 0
+  study, other = (root / "LEADERBOARD.md").read_text().split("## Reduced runs")[0].split(
+      "## Training at other budgets")
+  assert "| reacher-2 | a2c |" in study and "| reacher-2 | mtac |" not in study
+  assert "| reacher-2 | mtac |" in other
+
+
 def test_alpha_sweep_and_cross_backend_ranking(tmp_path, capsys):
   write = lambda name, *a, **k: results.write_json(tmp_path / "runs" / f"{name}.json", "run", fake_run(*a, **k))
   write("mtac", "mtac", level=0.9)

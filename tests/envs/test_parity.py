@@ -20,16 +20,22 @@ import envs
 from bench import parity
 
 STEPS = 150
+# Without contacts (reacher) the backends agree to float32 round-off; contacts add solver drift.
+# A family not listed (a user's own) gets the contact tolerance.
 TOLERANCE = {"reacher": 1e-4, "insert": 1e-3, "grasp": 1e-3}
-QVEL_TOLERANCE = {family: 10 * t for family, t in TOLERANCE.items()}
+CONTACT_TOLERANCE = 1e-3
+
+
+def tolerance(task: str) -> float:
+  return TOLERANCE.get(task.split("-")[0], CONTACT_TOLERANCE)
 
 
 @pytest.mark.parametrize("task", envs.TASKS)
 def test_mjx_matches_mujoco(task):
   row = parity.compare(task, "mjx", steps=STEPS)
   assert row["nonfinite_steps"] == 0
-  assert row["max_error"] < TOLERANCE[task.split("-")[0]], row
-  assert row["max_qvel_error"] < QVEL_TOLERANCE[task.split("-")[0]], row
+  assert row["max_error"] < tolerance(task), row
+  assert row["max_qvel_error"] < 10 * tolerance(task), row
 
 
 def test_sweep_really_makes_contact():

@@ -1,3 +1,5 @@
+import dataclasses
+
 import jax
 import jax.numpy as jnp
 import mujoco
@@ -9,7 +11,25 @@ from envs.arm import ArmSpec
 
 
 def test_nine_tasks_in_family_order():
-  assert envs.TASKS == tuple(f"{f}-{n}" for f in ("reacher", "insert", "grasp") for n in (2, 3, 4))
+  # The study's nine come first; a family added by a user's own file lists after them.
+  assert envs.TASKS[:9] == tuple(f"{f}-{n}" for f in ("reacher", "insert", "grasp") for n in (2, 3, 4))
+
+
+def _variant(family: str, **attributes):
+  """A spec class of `family` with class attributes changed (registered nowhere)."""
+  cls = type(f"Broken{family}", (envs.FAMILIES[family],), {"__module__": __name__, **attributes})
+  return dataclasses.dataclass(frozen=True)(cls)
+
+
+@pytest.mark.parametrize("attributes,match", [
+    ({"n_extras": 0}, r"extras\(\) has shape \(8,\) .* n_extras = 0"),
+    ({"n_extra_actions": 0}, "set n_extra_actions to 1"),
+    ({"initial_state": lambda self, key: (jnp.zeros(self.n_links), jnp.zeros(self.n_links))},
+     "initial_state must return the whole model's qpos"),
+])
+def test_spec_that_disagrees_with_its_model_names_the_attribute(attributes, match):
+  with pytest.raises(ValueError, match=match):
+    envs.LinkArmEnv(_variant("grasp", **attributes)(3), backend="mujoco")
 
 
 @pytest.mark.parametrize("links", [0, 1, 5, 7])
