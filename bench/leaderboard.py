@@ -118,10 +118,17 @@ def term(coef: float, row: dict, score: str) -> tuple:
   return coef, row[f"{score}_seeds"], row[f"{score}_ids"]
 
 
-def seed_ids(run: dict, seeds) -> tuple:
+def seed_ids(run: dict, seeds) -> tuple | None:
   """Names for the given seed indices of a run that say which random numbers they drew: the job's
   --seed, its tasks in order (each task's keys are split off by position) and episodes per update
-  (resets are split by it), and the index. Equal names, equal keys (algos/train.py)."""
+  (resets are split by it), and the index. Equal names, equal keys (algos/train.py).
+
+  None (resampled on its own) for a run that does not record its code (`code`): those were made
+  before 2026-12-15 17:54 (commit 6ec71e4), when each algorithm of a program still drew its own
+  random numbers, so their seeds are not paired with another run's. Every committed run that
+  records its code is of that commit or later (checked by hand: the earliest is bd5c2bde, 20:11)."""
+  if "code" not in run:
+    return None
   tasks, num_envs = tuple(run["tasks"]), run["config"].get("num_envs", 1)
   return tuple((run.get("seed", 0), tasks, num_envs, int(i)) for i in seeds)
 

@@ -3,8 +3,9 @@
 - curves_<family>_<backend>[_E<n>][_quick].png: the layout of the paper's Figs. 5-7: one column
   per link count, reward (top) and success rate (bottom) against episodes, each seed smoothed over
   5% of the run, then the mean over seeds with a 95% band (normal approximation), one colour per
-  algorithm. _E<n>: runs of n episodes per update (none: the paper's 1).
-- alpha_<family>_<backend>[_E<n>].png: MT-AC's success curves for each alpha that was run.
+  algorithm; success panels span [0, 1]. _E<n>: runs of n episodes per update (none: the paper's 1).
+- alpha_<family>_<backend>[_E<n>][_<s>seeds].png: MT-AC's success curves for each alpha that was
+  run, one figure per seed count (named where a family has sweeps of two counts).
 - backends_<algo>_<family>[_E<n>].png: one algorithm's success curves on every backend.
 - speed_<family>.png: env steps/s against batch size per backend (log-log), per card.
 """
@@ -38,16 +39,19 @@ def colour(algo: str) -> str:
   others = [n for n in algos.ALGOS if n not in COLOURS]
   return SPARE_COLOURS[(others.index(algo) if algo in others else len(others)) % len(SPARE_COLOURS)]
 METRICS = (("return", "reward per episode"), ("success", "success rate"))
+BAND = "seed mean and its 95% band, smoothed over 5% of the run"
 
 
 def _band(ax, x, y, label, colour, key):
-  """Seed mean and a normal 95% band; a success rate's band stays within [0, 1]."""
+  """Seed mean and a normal 95% band of it, both smoothed as the leaderboard reads levels; a
+  success rate's panel spans [0, 1], so that noise near 0 does not look like learning."""
   y = leaderboard.smooth(y)
   mean = y.mean(axis=0)
   half = 1.96 * y.std(axis=0, ddof=1) / np.sqrt(len(y)) if len(y) > 1 else np.zeros_like(mean)
   lo, hi = mean - half, mean + half
   if key == "success":
     lo, hi = np.clip(lo, 0, 1), np.clip(hi, 0, 1)
+    ax.set_ylim(0, 1)
   ax.plot(x, mean, label=label, color=colour, lw=1.5)
   ax.fill_between(x, lo, hi, color=colour, alpha=0.2, lw=0)
 
@@ -76,7 +80,7 @@ def _success_row(lines, title: str, path: Path) -> Path:
       axes[0, j].set_xlabel("episodes")
   axes[0, 0].set_ylabel("success rate")
   axes[0, 0].legend(fontsize=8)
-  fig.suptitle(f"{title}, {_seeds(r for r, _, _ in lines)} seeds, mean and 95% band")
+  fig.suptitle(f"{title}, {_seeds(r for r, _, _ in lines)} seeds, {BAND}")
   fig.tight_layout(rect=(0, 0, 1, 0.93))   # room for the title above the panels' own
   return _save(fig, path)
 
@@ -133,21 +137,25 @@ def family_curves(runs: list[dict], out: Path) -> list[Path]:
         axes[row, j].grid(alpha=0.3)
     axes[0, 0].legend(fontsize=8)
     fig.suptitle(f"{family} on {leaderboard.backend_label(group[0])}, {_seeds(group)} seeds, "
-                 f"{per_update} episode(s) per update, mean and 95% band" + (" (REDUCED --quick run)" if reduced else ""))
+                 f"{per_update} episode(s) per update, {BAND}" + (" (REDUCED --quick run)" if reduced else ""))
     paths.append(_save(fig, out / f"curves_{family}_{backend_file}{_suffix(group[0])}{'_quick' if reduced else ''}.png"))
   return paths
 
 
 def alpha_sweep(runs: list[dict], out: Path) -> list[Path]:
+  """One figure per seed count, as the leaderboard's alpha tables (all runs, not most_seeded's: a
+  20-seed alpha 0.5 beside a 5-seed sweep would draw one protocol's curves under another's table)."""
   groups = defaultdict(list)
   for r in runs:
     if leaderboard.is_alpha_variant(r) and not r["reduced"]:
-      groups[(r["family"], _backend_file(r), _protocol(r))].append(r)
+      groups[(r["family"], _backend_file(r), _protocol(r), _seed_count(r))].append(r)
+  groups = {k: most_seeded(g) for k, g in groups.items() if len({leaderboard.run_alpha(r) for r in g}) > 1}
+  counts = defaultdict(set)   # a file name names its seed count where two counts are drawn
+  for family, backend_file, protocol, seeds in groups:
+    counts[(family, backend_file, protocol)].add(seeds)
   paths = []
-  for (family, backend_file, _), group in sorted(groups.items()):
+  for (family, backend_file, protocol, seeds), group in sorted(groups.items()):
     alphas = sorted({leaderboard.run_alpha(r) for r in group})
-    if len(alphas) < 2:
-      continue
     colours = plt.get_cmap("viridis")(np.linspace(0, 0.9, len(alphas)))
     lines = []
     for r in sorted(group, key=leaderboard.run_alpha):
@@ -155,7 +163,9 @@ def alpha_sweep(runs: list[dict], out: Path) -> list[Path]:
       lines.append((r, f"alpha {alpha:g}", colours[alphas.index(alpha)]))
     paths.append(_success_row(
         lines, f"MT-AC on {family} ({leaderboard.backend_label(group[0])}): the transfer weight alpha "
-        "(0 = A2C's advantage)", out / f"alpha_{family}_{backend_file}{_suffix(group[0])}.png"))
+        "(0 = A2C's advantage)",
+        out / (f"alpha_{family}_{backend_file}{_suffix(group[0])}"
+               f"{f'_{seeds}seeds' if len(counts[(family, backend_file, protocol)]) > 1 else ''}.png")))
   return paths
 
 
@@ -168,7 +178,7 @@ def backend_comparison(runs: list[dict], out: Path) -> list[Path]:
   for (algo, family, _), group in sorted(groups.items()):
     if len({leaderboard.backend_label(r) for r in group}) < 2:
       continue
-    lines = [(r, leaderboard.backend_label(r), f"C{k}")
+    lines = [(r, f"{leaderboard.backend_label(r)}, {_seed_count(r)} seeds", f"C{k}")
              for k, r in enumerate(sorted(group, key=leaderboard.backend_label))]
     paths.append(_success_row(lines, f"{algo} on {family}: the same study on different physics",
                               out / f"backends_{algo}_{family}{_suffix(group[0])}.png"))
@@ -191,7 +201,9 @@ def speed(docs: list[dict], out: Path) -> list[Path]:
     fig, axes = plt.subplots(1, len(devices), figsize=(6.5 * len(devices), 4.5), squeeze=False)
     # One colour per backend (the comparison), one line style per link count.
     backends = sorted({k[2] for k in series if k[0] == family})
-    colour = {b: f"C{i}" for i, b in enumerate(backends)}
+    # The same colour for a backend in every family's figure: registry order, then the rest.
+    order = [*envs.BACKENDS, *sorted(set(backends) - set(envs.BACKENDS))]
+    colour = {b: f"C{order.index(b) % 10}" for b in backends}
     style = {"2": ("-", "o"), "3": ("--", "s"), "4": (":", "^")}
     for ax, device in zip(axes[0], devices):
       for (fam, dev, backend, task), pts in sorted(series.items()):
@@ -233,9 +245,10 @@ def most_seeded(runs: list[dict]) -> list[dict]:
 
 def main(args: argparse.Namespace) -> None:
   root = leaderboard.results_root(args.results)
-  runs = most_seeded(leaderboard.load_runs(root))
+  every = leaderboard.load_runs(root)
+  runs = most_seeded(every)
   out = root / "plots"
-  paths = (family_curves(runs, out) + alpha_sweep(runs, out) + backend_comparison(runs, out)
+  paths = (family_curves(runs, out) + alpha_sweep(every, out) + backend_comparison(runs, out)
            + speed(leaderboard.load_speed(root), out))
   # results/plots/ is generated: a figure no results file asks for any more (a renamed or removed
   # run) goes, so the folder always matches the files.

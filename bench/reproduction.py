@@ -241,7 +241,7 @@ def control(runs, indexes, backend) -> list[str]:
       a2c = idx.get((task, "a2c"))
       if a2c:
         row = leaderboard.task_row(twin, task)
-        paired = a2c[0]["success_ids"] == row["success_ids"]
+        paired = row["success_ids"] is not None and a2c[0]["success_ids"] == row["success_ids"]
         cells.append(f"{task}: A2C ({a2c[0]['seeds']} seeds) {_fmt(a2c[0])}, MT-AC alpha 0 ({row['seeds']} seeds) "
                      f"{_fmt(row)}{'' if paired else ' (different seeds)'}")
     if cells:
@@ -257,7 +257,8 @@ def render(runs) -> str:
            "Success rates are final success (mean of the last 10% of each seed's curve) with 95% bootstrap "
            "CIs over seeds (expanded percentile intervals, which keep 95% coverage at 5 seeds where the plain "
            "percentile interval covers about 85%; the scores of one seed across algorithms are resampled "
-           "together, since they drew the same random numbers). A claim made of k comparisons holds when the 95% CI of every "
+           "together, since they drew the same random numbers; runs that record no code version, made before "
+           "every algorithm of a program drew the same numbers, are resampled on their own). A claim made of k comparisons holds when the 95% CI of every "
            "difference it states lies on its side of 0 (for \"about equal\", above minus a stated margin), "
            "does not hold when one difference's (1 - 0.05/k) CI (Bonferroni) lies wholly on the other side "
            f"(its tails, expanded at few seeds, can lie beyond what {leaderboard.BOOTSTRAP} resamples resolve: "

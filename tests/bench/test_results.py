@@ -29,6 +29,7 @@ def fake_run(algo, seeds=4, points=20, reduced=False, level=0.5, backend="mjx", 
           "episodes_per_task": 5 * points, "curves": curves, "nonfinite": [],
           "task_revisions": {t: envs.parse_task(t).revision for t in curves},
           "timing": {}, "device": "cpu-2cores", "versions": {"jax": "0", "mujoco": "0"},
+          "code": {"commit": "0" * 12, "dirty": False, "source": "0" * 12},
           "command": "test", "created": "2026-01-01T00:00:00+00:00"}
 
 
@@ -150,6 +151,19 @@ def test_alpha_sweep_and_cross_backend_ranking(tmp_path, capsys):
   assert names == [f"{n}_100ep.png" for n in ("alpha_reacher_mjx", "backends_a2c_reacher", "backends_mtac_reacher",
                    "curves_reacher_mjx", "curves_reacher_mjx_E10", "curves_reacher_warp", "curves_reacher_warp_world")]
   assert "| reacher-2 | mtac | warp (one world) |" in board
+
+
+def test_alpha_figures_keep_seed_counts_apart(tmp_path, capsys):
+  """Sweeps of 5 and 2 seeds get a figure each (as the leaderboard's alpha tables), not one figure
+  of the most-seeded run per alpha; a seed count of one alpha alone draws no figure."""
+  for seeds in (5, 2):
+    for alpha in (0.0, 0.5):
+      run = {**fake_run("mtac", seeds=seeds, config={"alpha": alpha}), "run_id": f"a{alpha}_{seeds}"}
+      results.write_json(tmp_path / "runs" / f"a{alpha}_{seeds}.json", "run", run)
+  results.write_json(tmp_path / "runs" / "a0.5_7.json", "run", {**fake_run("mtac", seeds=7), "run_id": "a0.5_7"})
+  assert main(["plot", "--results", str(tmp_path)]) == 0
+  names = sorted(p.name for p in (tmp_path / "plots").iterdir() if p.name.startswith("alpha_"))
+  assert names == ["alpha_reacher_mjx_100ep_2seeds.png", "alpha_reacher_mjx_100ep_5seeds.png"]
 
 
 def test_leaderboard_statistics():
@@ -407,12 +421,15 @@ def test_paired_seeds_are_resampled_together():
   seeds (no ids, or other ids) are resampled on their own."""
   rng = np.random.default_rng(0)
   x = rng.uniform(0, 1, 8)
-  ids = leaderboard.seed_ids({"seed": 0, "tasks": ["reacher-2"], "config": {}}, range(8))
+  code = {"commit": "0" * 12, "dirty": False, "source": "0" * 12}
+  ids = leaderboard.seed_ids({"seed": 0, "tasks": ["reacher-2"], "config": {}, "code": code}, range(8))
   assert leaderboard.contrast_ci([(1, x + 0.1, ids), (-1, x, ids)]) == pytest.approx((0.1, 0.1, 0.1))
   _, lo, hi = leaderboard.contrast_ci([(1, x + 0.1), (-1, x)])
   assert lo < 0 < hi
-  other = leaderboard.seed_ids({"seed": 0, "tasks": ["reacher-3"], "config": {}}, range(8))   # other keys
+  other = leaderboard.seed_ids({"seed": 0, "tasks": ["reacher-3"], "config": {}, "code": code}, range(8))   # other keys
   assert leaderboard.contrast_ci([(1, x + 0.1, ids), (-1, x, other)])[1:] == pytest.approx((lo, hi))
+  # A run that records no code is from before every algorithm drew the same numbers: not paired.
+  assert leaderboard.seed_ids({"seed": 0, "tasks": ["reacher-2"], "config": {}}, range(8)) is None
   with pytest.raises(ValueError, match="8 seeds was given 7 seed ids"):
     leaderboard.contrast_ci([(1, x, ids[:7])])
 
