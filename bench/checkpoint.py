@@ -25,6 +25,12 @@ def save(path: Path, state, logs: list, meta: dict) -> None:
   write_text(path, buffer.getvalue())
 
 
+def read_meta(path: Path) -> dict:
+  """A checkpoint's meta alone (the arrays stay unread)."""
+  with np.load(path) as f:
+    return json.loads(str(f["meta"]))
+
+
 def load(path: Path, state_like, logs_like_fn) -> tuple:
   """(state, logs, meta) from `path`; `state_like` gives the pytree structure and key leaves;
   `logs_like_fn(n_chunks)` gives the structure of the logs list."""

@@ -516,6 +516,22 @@ def speed_tables(docs: list[dict]) -> list[str]:
   return out
 
 
+def in_progress(root: Path) -> list[str]:
+  """One line per run cut short whose checkpoint lies under root/checkpoints/ (resumed by the same
+  command with --resume): how far it got, on which cards, in how much training time."""
+  from bench import checkpoint
+  lines = []
+  for path in sorted((root / "checkpoints").glob("*.npz")):
+    meta = checkpoint.read_meta(path)
+    # Checkpoints from before updates were recorded count chunks (of 50 updates, the default).
+    done = meta.get("updates_done", meta["chunks_done"] * 50)
+    of = f" of {meta['updates']}" if "updates" in meta else ""
+    lines.append(f"- `{meta['run_id']}`: update {done}{of}, {meta['wall_s'] / 3600:.1f} h of training over "
+                 f"{meta.get('sessions', 1)} session(s) on {', '.join(sorted(set(meta.get('cards', ['cards not recorded']))))} "
+                 f"(`checkpoints/{path.name}`)")
+  return lines
+
+
 def render(root: Path, runs: list[dict], left_out: list[str]) -> str:
   """LEADERBOARD.md from `runs` (load_runs) and the speed files under root; `left_out` as load_runs
   reports it."""
@@ -543,6 +559,8 @@ def render(root: Path, runs: list[dict], left_out: list[str]) -> str:
     lines += ["## Reduced runs (`--quick`): tiny budgets, a smoke test, not the paper's study", ""]
     lines += training_tables(quick)
   lines += ["## Speed", ""] + (speed_tables(load_speed(root)) or ["No speed results yet.", ""])
+  if running := in_progress(root):
+    lines += ["## Runs in progress (not in the tables above until they finish)", ""] + running + [""]
   if left_out:
     lines += ["## Runs left out", ""] + [f"- {x}" for x in left_out] + [""]
   return "\n".join(lines).rstrip() + "\n"
@@ -571,7 +589,7 @@ def main(args: argparse.Namespace) -> None:
   left_out: list[str] = []
   runs = load_runs(root, left_out)
   board = render(root, runs, left_out)
-  report = reproduction.render(runs)
+  report = reproduction.render(runs, in_progress(root))
   results.write_text(root / "LEADERBOARD.md", board)
   results.write_text(root / "REPRODUCTION.md", report)
   print(f"wrote {root / 'LEADERBOARD.md'} and {root / 'REPRODUCTION.md'}")

@@ -141,6 +141,7 @@ def train(job: Job, out_dir: Path = results.ROOT / "runs", checkpoint_dir: Path 
     bar.update(chunk)
     if len(logs) < n_chunks:   # every run can be resumed after a kill (--resume)
       checkpoint.save(ckpt, state, logs, {"chunks_done": len(logs), "run_id": job.run_id, "commits": commits,
+                                          "updates_done": len(logs) * chunk, "updates": n_chunks * chunk,
                                           "sources": sources, "cards": cards, "sessions": earlier["sessions"] + 1,
                                           "wall_s": earlier["wall_s"] + time.perf_counter() - started})
   bar.close()

@@ -11,7 +11,7 @@ import pytest
 
 import algos
 import envs
-from bench import leaderboard, results
+from bench import checkpoint, leaderboard, results
 from bench.__main__ import main
 
 
@@ -151,6 +151,18 @@ def test_alpha_sweep_and_cross_backend_ranking(tmp_path, capsys):
   assert names == [f"{n}_100ep.png" for n in ("alpha_reacher_mjx", "backends_a2c_reacher", "backends_mtac_reacher",
                    "curves_reacher_mjx", "curves_reacher_mjx_E10", "curves_reacher_warp", "curves_reacher_warp_world")]
   assert "| reacher-2 | mtac | warp (one world) |" in board
+
+
+def test_runs_in_progress_are_listed(root, capsys):
+  """A checkpoint under checkpoints/ is a run cut short: both reports say how far it got."""
+  meta = {"chunks_done": 2, "run_id": "reacher_mjx_full_0", "updates_done": 100, "updates": 300,
+          "wall_s": 7200.0, "sessions": 2, "cards": ["cpu-2cores"]}
+  checkpoint.save(root / "checkpoints" / "reacher_mjx_full_0.npz", {"w": np.zeros(2)}, [], meta)
+  assert main(["leaderboard", "--results", str(root)]) == 0
+  line = ("- `reacher_mjx_full_0`: update 100 of 300, 2.0 h of training over 2 session(s) on cpu-2cores "
+          "(`checkpoints/reacher_mjx_full_0.npz`)")
+  assert line in (root / "LEADERBOARD.md").read_text().split("## Runs in progress")[1]
+  assert line in (root / "REPRODUCTION.md").read_text().split("## Runs in progress")[1]
 
 
 def test_alpha_figures_keep_seed_counts_apart(tmp_path, capsys):
