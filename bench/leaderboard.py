@@ -299,6 +299,11 @@ def task_row(run: dict, task: str) -> dict:
   }
 
 
+def at_study_budget(run: dict) -> bool:
+  """Whether a run trained its family's study budget (`study_episodes`) of episodes per task."""
+  return run["episodes_per_task"] == envs.FAMILIES[run["family"]].study_episodes
+
+
 def family_order(family: str) -> int:
   """Families in registration order (the study's three first); one no longer defined, last."""
   return list(envs.FAMILIES).index(family) if family in envs.FAMILIES else len(envs.FAMILIES)
@@ -309,7 +314,7 @@ def rows_from(runs: list[dict]) -> list[dict]:
   for run in runs:
     for task in run["tasks"]:
       rows.append({**task_row(run, task), "reduced": run["reduced"],
-                   "study_budget": run["episodes_per_task"] == envs.FAMILIES[run["family"]].study_episodes})
+                   "study_budget": at_study_budget(run)})
   rows.sort(key=lambda r: (family_order(r["family"]), r["task"], -r["success"], r["algo"], r["backend"]))
   return rows
 
@@ -523,8 +528,8 @@ def in_progress(root: Path) -> list[str]:
   lines = []
   for path in sorted((root / "checkpoints").glob("*.npz")):
     meta = checkpoint.read_meta(path)
-    # Checkpoints from before updates were recorded count chunks (of 50 updates, the default).
-    done = meta.get("updates_done", meta["chunks_done"] * 50)
+    # Checkpoints from before updates were recorded count chunks (of the default size).
+    done = meta.get("updates_done", meta["chunks_done"] * algos.Config().chunk)
     of = f" of {meta['updates']}" if "updates" in meta else ""
     lines.append(f"- `{meta['run_id']}`: update {done}{of}, {meta['wall_s'] / 3600:.1f} h of training over "
                  f"{meta.get('sessions', 1)} session(s) on {', '.join(sorted(set(meta.get('cards', ['cards not recorded']))))} "
@@ -532,9 +537,9 @@ def in_progress(root: Path) -> list[str]:
   return lines
 
 
-def render(root: Path, runs: list[dict], left_out: list[str]) -> str:
+def render(root: Path, runs: list[dict], left_out: list[str], running: list[str]) -> str:
   """LEADERBOARD.md from `runs` (load_runs) and the speed files under root; `left_out` as load_runs
-  reports it."""
+  reports it, `running` as in_progress does."""
   rows = rows_from(runs)
   full = [r for r in rows if not r["reduced"]]
   quick = [r for r in rows if r["reduced"]]
@@ -559,7 +564,7 @@ def render(root: Path, runs: list[dict], left_out: list[str]) -> str:
     lines += ["## Reduced runs (`--quick`): tiny budgets, a smoke test, not the paper's study", ""]
     lines += training_tables(quick)
   lines += ["## Speed", ""] + (speed_tables(load_speed(root)) or ["No speed results yet.", ""])
-  if running := in_progress(root):
+  if running:
     lines += ["## Runs in progress (not in the tables above until they finish)", ""] + running + [""]
   if left_out:
     lines += ["## Runs left out", ""] + [f"- {x}" for x in left_out] + [""]
@@ -588,8 +593,9 @@ def main(args: argparse.Namespace) -> None:
   root = results_root(args.results)
   left_out: list[str] = []
   runs = load_runs(root, left_out)
-  board = render(root, runs, left_out)
-  report = reproduction.render(runs, in_progress(root))
+  running = in_progress(root)
+  board = render(root, runs, left_out, running)
+  report = reproduction.render(runs, running)
   results.write_text(root / "LEADERBOARD.md", board)
   results.write_text(root / "REPRODUCTION.md", report)
   print(f"wrote {root / 'LEADERBOARD.md'} and {root / 'REPRODUCTION.md'}")

@@ -99,7 +99,7 @@ def _suffix(run: dict) -> str:
   """A figure's file name names a protocol other than the study's: "_E10" for 10 episodes per
   update, "_6000ep" for a budget other than the family's (a --quick run is named "_quick" instead)."""
   per_update, episodes = _protocol(run)
-  study = run["reduced"] or episodes == envs.FAMILIES[run["family"]].study_episodes
+  study = run["reduced"] or leaderboard.at_study_budget(run)
   return ("" if per_update == 1 else f"_E{per_update}") + ("" if study else f"_{episodes}ep")
 
 
