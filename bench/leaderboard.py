@@ -467,7 +467,9 @@ def speed_matrix(physics) -> list[str]:
     out += [f"### Env steps/s on {device}", "",
             "| backend | task | " + " | ".join(f"B={b}" for b in batches) + " |",
             "|---|---|" + "---|" * len(batches)]
-    for backend, task in sorted({(r["backend"], r["task"]) for r in rows}):
+    # A backend that supports no task measured here gets no rows of dashes: the line below says why.
+    never = {r["backend"] for r in rows} - {r["backend"] for r in rows if "unsupported" not in r}
+    for backend, task in sorted({(r["backend"], r["task"]) for r in rows if r["backend"] not in never}):
       vals = [cell.get((backend, task, b)) for b in batches]
       out.append(f"| {backend} | {task} | " + " | ".join(
           "-" if r is None else "unsupported" if "unsupported" in r else "failed" if "failed" in r else
@@ -476,12 +478,29 @@ def speed_matrix(physics) -> list[str]:
     why = {}   # one line per backend: the reasons differ across tasks only in the joints they name
     for r in sorted((r for r in rows if "unsupported" in r), key=lambda r: r["task"]):
       why.setdefault(r["backend"], {}).setdefault(r["task"], r["unsupported"])
-    out += [f"- {backend} is unsupported on {', '.join(reasons)}: {next(iter(reasons.values()))}"
+    out += [f"- {backend} is unsupported on {'every task measured here' if backend in never else ', '.join(reasons)}"
+            f"{' (' + ', '.join(reasons) + '; not in the table)' if backend in never else ''}: "
+            f"{next(iter(reasons.values()))}"
             for backend, reasons in sorted(why.items())]
     failed = sorted((r for r in rows if "failed" in r), key=lambda r: (r["backend"], r["task"], r["batch"]))
     out += [f"- {r['backend']} failed on {r['task']} at B={r['batch']}: {r['failed']}" for r in failed]
     out += [""] if why or failed else []
   return out
+
+
+def _faster_env_note(physics) -> str:
+  """Names the backends whose env loop beat their bare loop around the same step at most points:
+  the env does more work, so a reader should not take env/raw < 1 for a measured saving."""
+  by_backend = {}
+  for _, r in physics:
+    if "env_over_raw_cost" in r:
+      by_backend.setdefault(r["backend"], []).append(r["env_over_raw_cost"] < 1)
+  faster = sorted(b for b, below in by_backend.items() if sum(below) > len(below) / 2)
+  if not faster:
+    return ""
+  return (f" On {' and '.join(faster)}, env/raw is below 1 at most points: the env loop, which does more work, "
+          "ran faster than the bare loop around the same compiled step; the cause (how XLA schedules each "
+          "loop around the step) is not measured, so read it as 'no measurable env overhead', not as a saving.")
 
 
 def speed_tables(docs: list[dict]) -> list[str]:
@@ -492,7 +511,8 @@ def speed_tables(docs: list[dict]) -> list[str]:
   if physics:
     out += ["### Physics and env steps/s", "",
             "One step = one 20 ms control step of one world. raw: the backend's own step; env: the "
-            "whole env step with auto-reset; env/raw: the env step's cost relative to raw.", "",
+            "whole env step with auto-reset; env/raw: the env step's cost relative to raw."
+            + _faster_env_note(physics), "",
             "| device | backend | task | batch | raw steps/s | env steps/s | env/raw | compile s | valid | versions |",
             "|---|---|---|---|---|---|---|---|---|---|"]
     for d, r in sorted(physics, key=lambda x: (x[0]["device"], x[1]["backend"], x[1]["task"], x[1]["batch"])):

@@ -302,14 +302,16 @@ def test_a_point_that_fails_at_run_time_is_recorded_and_measured_again_on_resume
 
 def test_speed_records_a_task_the_backend_cannot_express(tmp_path, capsys):
   """brax-positional ignores joint damping: the point is recorded as unsupported, with the
-  reason, and shown so in the leaderboard's matrix, never measured on a changed task."""
+  reason, and said so under the leaderboard's matrix (a backend that supports none of the tasks
+  gets no rows of dashes), never measured on a changed task."""
   assert main(["speed", "--backend", "brax-positional", "--tasks", "reacher-2", "--batch", "4",
                "--no-rollout", "--out", str(tmp_path / "speed")]) in (0, None)
   [path] = (tmp_path / "speed").glob("*/brax-positional.json")
   [row] = results.load_json(path, "speed")["rows"]
   assert "joint damping" in row["unsupported"] and not row["valid"]
   board = "\n".join(leaderboard.speed_tables(leaderboard.load_speed(tmp_path)))
-  assert "| brax-positional | reacher-2 | unsupported |" in board
+  assert "brax-positional is unsupported on every task measured here (reacher-2; not in the table)" in board
+  assert "| brax-positional |" not in board
 
 
 def test_claim_verdicts_follow_the_confidence_interval_of_each_difference():
