@@ -103,23 +103,28 @@ def _tested(parts) -> tuple[str, str]:
   return "; ".join(measured), verdict
 
 
+def _learns_faster(get, term, family, verb) -> tuple[str, str, str]:
+  """"MT-AC learns faster than each baseline on each of a family's three tasks", read as a larger
+  area under the success curve (mean success over the run) than A2C, Distral_1col and Distral_2col."""
+  claim = (f"{family.capitalize()}: {verb} A2C, Distral_1col and Distral_2col on all three tasks "
+           "(area under the success curve)")
+  base = ("a2c", "distral-1col", "distral-2col")
+  runs = {n: [get(f"{family}-{n}", x) for x in ("mtac",) + base] for n in (2, 3, 4)}
+  if not all(all(v) for v in runs.values()):
+    return claim, "not measured", "-"
+  measured, verdict = _tested([
+      (f"{family}-{n} MT-AC minus {name}", [term(1, v[0], "auc"), term(-1, v[k], "auc")], "greater")
+      for n, v in runs.items() for k, name in enumerate(("A2C", "Distral_1col", "Distral_2col"), 1)])
+  return claim, measured, verdict
+
+
 def claims(idx) -> list[tuple[str, str, str]]:
   """(claim, measured, verdict) of every claim, from one protocol's runs `idx` ({(task, algo): (row, run)})."""
   get = lambda task, algo: idx.get((task, algo))
   term = lambda coef, v, score: leaderboard.term(coef, v[0], score)   # v: (row, run)
   out = []
   # 0. The paper's headline on Reacher (its Fig. 5 text): faster learning than every baseline.
-  claim = ("Reacher: MT-AC learns faster than A2C, Distral_1col and Distral_2col on all three tasks "
-           "(area under the success curve)")
-  base = ("a2c", "distral-1col", "distral-2col")
-  runs = {n: [get(f"reacher-{n}", x) for x in ("mtac",) + base] for n in (2, 3, 4)}
-  if all(all(v) for v in runs.values()):
-    measured, verdict = _tested([
-        (f"reacher-{n} MT-AC minus {name}", [term(1, v[0], "auc"), term(-1, v[k], "auc")], "greater")
-        for n, v in runs.items() for k, name in enumerate(("A2C", "Distral_1col", "Distral_2col"), 1)])
-    out.append((claim, measured, verdict))
-  else:
-    out.append((claim, "not measured", "-"))
+  out.append(_learns_faster(get, term, "reacher", "MT-AC learns faster than"))
   # 1. Reacher-2 speed of learning.
   m, d2, a, d1 = (get("reacher-2", x) for x in ("mtac", "distral-2col", "a2c", "distral-1col"))
   claim = ("Reacher-2: MT-AC reaches in about 500 episodes the success rate Distral_2col reaches in "
@@ -161,7 +166,20 @@ def claims(idx) -> list[tuple[str, str, str]]:
                                  for n, v in trip.items()) + "; " + measured, verdict))
   else:
     out.append((claim, "not measured", "-"))
-  # 4. Insert-4.
+  # 4. Insert (its Fig. 6 text): faster on all three, and a gain that grows with the link count.
+  out.append(_learns_faster(get, term, "insert", "MT-AC converges faster than"))
+  claim = "Insert: MT-AC's improvement over A2C grows with the link count (final success)"
+  rows = {n: (get(f"insert-{n}", "a2c"), get(f"insert-{n}", "mtac")) for n in (2, 3, 4)}
+  if all(a and m for a, m in rows.values()):
+    lead = [rows[n][1][0]["success"] - rows[n][0][0]["success"] for n in (2, 3, 4)]
+    measured, verdict = _tested([
+        ("(MT-AC - A2C) at 4 links minus at 2 links",
+         [term(c, rows[n][k], "success") for c, n, k in ((1, 4, 1), (-1, 4, 0), (-1, 2, 1), (1, 2, 0))], "greater")])
+    out.append((claim, "MT-AC minus A2C (2/3/4 links): " + " / ".join(f"{x:+.2f}" for x in lead) + "; " + measured,
+                verdict))
+  else:
+    out.append((claim, "not measured", "-"))
+  # 5. Insert-4.
   claim = "Insert-4: A2C about 60% success, MT-AC about 95%"
   a, m = get("insert-4", "a2c"), get("insert-4", "mtac")
   if a and m:
@@ -169,7 +187,7 @@ def claims(idx) -> list[tuple[str, str, str]]:
     out.append((claim, f"A2C {_fmt(a[0])}, MT-AC {_fmt(m[0])} (holds if within 15 and 10 points)", _verdict(ok)))
   else:
     out.append((claim, "not measured", "-"))
-  # 5. Grasp.
+  # 6. Grasp.
   claim = "Grasp: MT-AC about equal to A2C (no negative transfer), better on 4 links; both Distral variants hurt"
   g = {n: [get(f"grasp-{n}", x) for x in ("a2c", "mtac", "distral-1col", "distral-2col")] for n in (2, 3, 4)}
   if all(all(v) for v in g.values()):

@@ -429,6 +429,25 @@ def test_a_claim_compares_runs_of_one_protocol():
   assert "A2C 0.6" in line and "| holds | 5 seeds, 5000 episodes, 1/update |" in line, line
 
 
+def test_insert_claims_of_faster_learning_and_a_gain_that_grows_with_links():
+  """Fig. 6's text: MT-AC learns faster than all three baselines on every Insert task (AUC), and its
+  gain over A2C grows from 2 to 4 links. Here MT-AC ties A2C at 2 links and leads by 0.5 at 4: the
+  first claim fails at 2 links (a tie is not faster), the second holds."""
+  from bench import reproduction
+  runs = []
+  for algo, level in (("a2c", 0.3), ("distral-1col", 0.1), ("distral-2col", 0.1), ("mtac", 0.8)):
+    run = fake_run(algo, seeds=8, level=level, family="insert")
+    if algo == "mtac":   # at 2 links, exactly A2C's curves
+      run["curves"]["insert-2"] = fake_run("a2c", seeds=8, level=0.3, family="insert")["curves"]["insert-2"]
+    runs.append({**run, "run_id": f"{algo}_i", "config": {"seeds": 8, "episodes": 5000}})
+  lines = reproduction.render(runs).splitlines()
+  [faster] = [l for l in lines if l.startswith("| Insert: MT-AC converges faster")]
+  [grows] = [l for l in lines if l.startswith("| Insert: MT-AC's improvement")]
+  assert "insert-2 MT-AC minus A2C: +0.00 [+0.00, +0.00] (within noise)" in faster
+  assert faster.count("(borne out)") == 8 and "| not settled: 1 of 9" in faster, faster
+  assert "MT-AC minus A2C (2/3/4 links): +0.00 / +0.5" in grows and "| holds |" in grows, grows
+
+
 def test_paired_seeds_are_resampled_together():
   """Two algorithms' scores of one seed drew the same random numbers: resampled apart, a difference
   that is the same at every seed gets a wide interval; resampled by seed, a point. Terms of other
