@@ -337,14 +337,17 @@ def format_ci(x, ci, digits=2):
 
 def training_tables(rows: list[dict]) -> list[str]:
   out = []
-  # One table per family and protocol: runs of 1 episode per update (the paper's) and batched
-  # runs learn at different rates per episode and are not ranked together.
-  by_family = defaultdict(list)
+  # One table per family, protocol, backend and seed count: runs of 1 episode per update (the
+  # paper's) and batched runs learn at different rates per episode, and rows of one backend and
+  # seed count are the ones a reader ranks against each other (other backends: "Ranking across
+  # backends"). Every row still names its backend and seeds, so a row copied alone says what it is.
+  groups = defaultdict(list)
   for r in rows:
-    by_family[(r["family"], r["per_update"])].append(r)
-  for (family, per_update), fam_rows in sorted(by_family.items(), key=lambda x: (family_order(x[0][0]), x[0])):
+    groups[(r["family"], r["per_update"], r["backend"], r["seeds"])].append(r)
+  order = lambda x: (family_order(x[0][0]), x[0][0], x[0][1], x[0][2], -x[0][3])
+  for (family, per_update, backend, seeds), fam_rows in sorted(groups.items(), key=order):
     protocol = "the paper's protocol" if per_update == 1 else "batched"
-    out += [f"### {family}: {per_update} episode(s) per update ({protocol})", "",
+    out += [f"### {family} on {backend}, {seeds} seeds: {per_update} episode(s) per update ({protocol})", "",
             "| task | algorithm | backend | final success [95% CI] | IQM | final return [95% CI] | episodes to 50% | to 90% | AUC | seeds | episodes | episodes/update | NaN seeds | device | versions | code |",
             "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in fam_rows:
@@ -366,7 +369,8 @@ def alpha_tables(rows: list[dict]) -> list[str]:
       key = (r["family"], r["backend"], r["episodes"], r["per_update"], -r["seeds"])
       groups[key].setdefault(r["task"], {})[r["alpha"]] = r
   out = []
-  for (family, backend, episodes, per_update, seeds), by_task in sorted(groups.items()):
+  for (family, backend, episodes, per_update, seeds), by_task in sorted(
+      groups.items(), key=lambda x: (family_order(x[0][0]), x[0])):
     alphas = sorted({a for t in by_task.values() for a in t})
     if len(alphas) < 2:
       continue
