@@ -118,6 +118,13 @@ def _learns_faster(get, term, family, verb) -> tuple[str, str, str]:
   return claim, measured, verdict
 
 
+def _lead_grows(rows, term):
+  """The comparison "MT-AC's lead over A2C grows with the link count": (MT-AC - A2C) in final
+  success at 4 links minus at 2, from `rows` {links: (A2C's (row, run), MT-AC's)}."""
+  return ("(MT-AC - A2C) at 4 links minus at 2 links",
+          [term(c, rows[n][k], "success") for c, n, k in ((1, 4, 1), (-1, 4, 0), (-1, 2, 1), (1, 2, 0))], "greater")
+
+
 def claims(idx) -> list[tuple[str, str, str]]:
   """(claim, measured, verdict) of every claim, from one protocol's runs `idx` ({(task, algo): (row, run)})."""
   get = lambda task, algo: idx.get((task, algo))
@@ -145,12 +152,10 @@ def claims(idx) -> list[tuple[str, str, str]]:
   claim = "Reacher: A2C's success rate falls from 2 to 4 links; MT-AC's lead over A2C grows with the link count"
   rows = {n: (get(f"reacher-{n}", "a2c"), get(f"reacher-{n}", "mtac")) for n in (2, 3, 4)}
   if all(a and m for a, m in rows.values()):
-    s = {(n, k): rows[n][k] for n in (2, 3, 4) for k in (0, 1)}   # k: 0 A2C, 1 MT-AC
     lead = [rows[n][1][0]["success"] - rows[n][0][0]["success"] for n in (2, 3, 4)]
     measured, verdict = _tested([
-        ("A2C 2 links minus 4 links", [term(1, s[2, 0], "success"), term(-1, s[4, 0], "success")], "greater"),
-        ("(MT-AC - A2C) at 4 links minus at 2 links",
-         [term(c, s[n, k], "success") for c, n, k in ((1, 4, 1), (-1, 4, 0), (-1, 2, 1), (1, 2, 0))], "greater")])
+        ("A2C 2 links minus 4 links", [term(1, rows[2][0], "success"), term(-1, rows[4][0], "success")], "greater"),
+        _lead_grows(rows, term)])
     out.append((claim, "A2C final success (2/3/4 links): " + " / ".join(_fmt(rows[n][0][0]) for n in (2, 3, 4))
                 + "; MT-AC minus A2C: " + " / ".join(f"{x:+.2f}" for x in lead) + "; " + measured, verdict))
   else:
@@ -172,9 +177,7 @@ def claims(idx) -> list[tuple[str, str, str]]:
   rows = {n: (get(f"insert-{n}", "a2c"), get(f"insert-{n}", "mtac")) for n in (2, 3, 4)}
   if all(a and m for a, m in rows.values()):
     lead = [rows[n][1][0]["success"] - rows[n][0][0]["success"] for n in (2, 3, 4)]
-    measured, verdict = _tested([
-        ("(MT-AC - A2C) at 4 links minus at 2 links",
-         [term(c, rows[n][k], "success") for c, n, k in ((1, 4, 1), (-1, 4, 0), (-1, 2, 1), (1, 2, 0))], "greater")])
+    measured, verdict = _tested([_lead_grows(rows, term)])
     out.append((claim, "MT-AC minus A2C (2/3/4 links): " + " / ".join(f"{x:+.2f}" for x in lead) + "; " + measured,
                 verdict))
   else:
