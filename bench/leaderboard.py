@@ -300,12 +300,17 @@ def task_row(run: dict, task: str) -> dict:
   }
 
 
+# The first commit at which every algorithm of a program drew the same random numbers (its runs are
+# the first to record their code): runs without a `code` record predate it.
+PAIRED_SEEDS_SINCE = "6ec71e4"
+
+
 def code_label(run: dict) -> str:
   """The commit a run was made at (`*`: with uncommitted changes), so that two rows that disagree
   can be told apart by the code behind them; runs from before commits were recorded say so."""
   code = run.get("code")
   if code is None:
-    return "before 6ec71e4"
+    return f"before {PAIRED_SEEDS_SINCE}"
   if code.get("commit") is None:   # run outside a git checkout: the hash of its code still names it
     return f"source {str(code.get('source'))[:7]}"
   return code["commit"][:7] + ("*" if code.get("dirty") else "")

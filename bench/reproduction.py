@@ -118,6 +118,17 @@ def _learns_faster(get, term, family, verb) -> tuple[str, str, str]:
   return claim, measured, verdict
 
 
+def _a2c_and_mtac(get, family):
+  """{links: (A2C's (row, run), MT-AC's)} over a family's 2-, 3- and 4-link tasks; None where a run is missing."""
+  rows = {n: (get(f"{family}-{n}", "a2c"), get(f"{family}-{n}", "mtac")) for n in (2, 3, 4)}
+  return rows if all(a and m for a, m in rows.values()) else None
+
+
+def _leads(rows) -> str:
+  """MT-AC's final success minus A2C's at 2 / 3 / 4 links, from `_a2c_and_mtac`'s rows."""
+  return " / ".join(f"{rows[n][1][0]['success'] - rows[n][0][0]['success']:+.2f}" for n in (2, 3, 4))
+
+
 def _lead_grows(rows, term):
   """The comparison "MT-AC's lead over A2C grows with the link count": (MT-AC - A2C) in final
   success at 4 links minus at 2, from `rows` {links: (A2C's (row, run), MT-AC's)}."""
@@ -150,14 +161,13 @@ def claims(idx) -> list[tuple[str, str, str]]:
     out.append((claim, "not measured", "-"))
   # 2. Link count on Reacher.
   claim = "Reacher: A2C's success rate falls from 2 to 4 links; MT-AC's lead over A2C grows with the link count"
-  rows = {n: (get(f"reacher-{n}", "a2c"), get(f"reacher-{n}", "mtac")) for n in (2, 3, 4)}
-  if all(a and m for a, m in rows.values()):
-    lead = [rows[n][1][0]["success"] - rows[n][0][0]["success"] for n in (2, 3, 4)]
+  rows = _a2c_and_mtac(get, "reacher")
+  if rows:
     measured, verdict = _tested([
         ("A2C 2 links minus 4 links", [term(1, rows[2][0], "success"), term(-1, rows[4][0], "success")], "greater"),
         _lead_grows(rows, term)])
     out.append((claim, "A2C final success (2/3/4 links): " + " / ".join(_fmt(rows[n][0][0]) for n in (2, 3, 4))
-                + "; MT-AC minus A2C: " + " / ".join(f"{x:+.2f}" for x in lead) + "; " + measured, verdict))
+                + "; MT-AC minus A2C: " + _leads(rows) + "; " + measured, verdict))
   else:
     out.append((claim, "not measured", "-"))
   # 3. Distral on Reacher.
@@ -174,12 +184,10 @@ def claims(idx) -> list[tuple[str, str, str]]:
   # 4. Insert (its Fig. 6 text): faster on all three, and a gain that grows with the link count.
   out.append(_learns_faster(get, term, "insert", "MT-AC converges faster than"))
   claim = "Insert: MT-AC's improvement over A2C grows with the link count (final success)"
-  rows = {n: (get(f"insert-{n}", "a2c"), get(f"insert-{n}", "mtac")) for n in (2, 3, 4)}
-  if all(a and m for a, m in rows.values()):
-    lead = [rows[n][1][0]["success"] - rows[n][0][0]["success"] for n in (2, 3, 4)]
+  rows = _a2c_and_mtac(get, "insert")
+  if rows:
     measured, verdict = _tested([_lead_grows(rows, term)])
-    out.append((claim, "MT-AC minus A2C (2/3/4 links): " + " / ".join(f"{x:+.2f}" for x in lead) + "; " + measured,
-                verdict))
+    out.append((claim, "MT-AC minus A2C (2/3/4 links): " + _leads(rows) + "; " + measured, verdict))
   else:
     out.append((claim, "not measured", "-"))
   # 5. Insert-4.
