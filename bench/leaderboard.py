@@ -520,8 +520,10 @@ def _faster_env_note(physics) -> str:
   if not faster:
     return ""
   return (f" On {' and '.join(faster)}, env/raw is below 1 at most points: the env loop, which does more work, "
-          "ran faster than the bare loop around the same compiled step; the cause (how XLA schedules each "
-          "loop around the step) is not measured, so read it as 'no measurable env overhead', not as a saving.")
+          "ran faster than the bare loop around the same compiled step. The bare loop is not free: where the "
+          "step is an external call (`warp`), XLA copies the call's outputs into the loop's carry at every step, "
+          "copies the env loop's auto-reset select makes unnecessary (bench/speed.py, `measure_physics`). Read "
+          "env/raw < 1 as 'no measurable env overhead', not as a saving.")
 
 
 def speed_tables(docs: list[dict]) -> list[str]:

@@ -48,6 +48,12 @@ def _timed(fn, *args):
 
 
 def measure_physics(task: str, backend: str, batch: int, steps: int) -> dict:
+  """Raw and env steps/s of one point. The raw loop carries the bare physics state; when the step
+  is an external call (`warp`'s jax_callable), XLA cannot let the call write into the loop's carry
+  and copies its outputs there at every step (three copy ops after the call in the compiled loop
+  body, read from the CPU-compiled program of reacher-2), while in the env loop the auto-reset
+  select writes the carry and no copy is needed. That is the likely reason env/raw falls below 1
+  for `warp` (0.93-0.99 on an H100); the copies were not timed apart."""
   env = envs.make(task, backend=backend)
   keys = jax.random.split(jax.random.PRNGKey(0), batch)
   ctrl = jax.random.uniform(jax.random.PRNGKey(1), (batch, env.action_size), minval=-1, maxval=1)
