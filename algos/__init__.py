@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import typing
 
 from algos.base import ALGOS, Algorithm, Batch
 from algos.config import Config
@@ -23,23 +24,42 @@ from envs.plugins import import_all
 # first, then any new file by name).
 import_all("algos", __path__, first=("a2c", "mtac", "distral"))
 
+# The paper's four algorithms: what `bench run` trains and `bench speed --train` times unless
+# --algo says otherwise. An algorithm of a user's own file joins with --algo; it does not change
+# the study's default program, whose run ids (and so its checkpoints and --resume) would change.
+PAPER_ALGOS: tuple[str, ...] = ("a2c", "mtac", "distral-1col", "distral-2col")
+
 
 def parse_variant(spec: str) -> tuple[str, dict]:
   """"mtac@alpha=0.25" -> ("mtac", {"alpha": 0.25}); errors name the valid choices."""
   name, *pairs = spec.split("@")
   if name not in ALGOS:
     raise ValueError(f"unknown algorithm {name!r}; valid algorithms: {', '.join(ALGOS)}")
+  hints = typing.get_type_hints(ALGOS[name].Config)
   overrides = {}
   for pair in pairs:
     key, eq, value = pair.partition("=")
     if key not in ALGOS[name].settings() or not eq:
       raise ValueError(f"{spec!r}: per-algorithm overrides are <field>=<value> with field one of "
                        f"{name}'s settings {', '.join(ALGOS[name].settings())}; got {pair!r}")
-    try:
-      overrides[key] = json.loads(value)
-    except json.JSONDecodeError:
-      raise ValueError(f"{spec!r}: {key}={value!r} is not a number") from None
+    overrides[key] = _setting(spec, key, value, hints[key])
   return name, overrides
+
+
+_TAKES = {bool: "true or false", int: "an integer", float: "a number"}
+
+
+def _setting(spec: str, key: str, text: str, kind: type):
+  """One override's value as its field types it ("True" and "true" for a bool)."""
+  try:
+    value = json.loads(text.lower() if kind is bool else text)
+  except json.JSONDecodeError:
+    value = None
+  if kind is float and type(value) is int:
+    value = float(value)
+  if type(value) is not kind:
+    raise ValueError(f"{spec!r}: {key} takes {_TAKES.get(kind, kind.__name__)}, got {text!r}")
+  return value
 
 
 def variant_config(spec: str, config: Config | dict) -> Config:
@@ -83,5 +103,5 @@ def make(spec: str, config: Config | dict, tasks) -> Algorithm:
   return ALGOS[name](variant_config(spec, config), tuple(tasks))
 
 
-__all__ = ["ALGOS", "Algorithm", "Batch", "Config", "make", "parse_variant",
+__all__ = ["ALGOS", "PAPER_ALGOS", "Algorithm", "Batch", "Config", "make", "parse_variant",
            "slug", "variant_config", "variant_name"]

@@ -18,11 +18,11 @@ import jax.numpy as jnp
 from algos import config as config_lib
 from algos import core, nets
 from envs import layout
-from envs.plugins import registrar
+from envs.plugins import registrar, require_frozen_dataclass
 from envs.task import TaskSpec
 
 ALGOS: dict[str, type["Algorithm"]] = {}
-register = registrar(ALGOS, "name")
+register = registrar(ALGOS, "name", kind="algorithm")
 
 
 @flax.struct.dataclass
@@ -53,6 +53,7 @@ class Algorithm:
 
   def __init_subclass__(cls, **kwargs):
     super().__init_subclass__(**kwargs)
+    require_frozen_dataclass(cls.Config, f"{cls.__name__}.Config")
     # A common field's default is the job's (one value per program), so a Config subclass that
     # redefines one would be silently overridden: refuse it where it is written.
     for f in dataclasses.fields(config_lib.Config):

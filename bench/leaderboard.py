@@ -336,6 +336,11 @@ def rows_from(runs: list[dict]) -> list[dict]:
   return rows
 
 
+def count(n: int, noun: str) -> str:
+  """"1 seed", "20 seeds"."""
+  return f"{n} {noun}{'' if n == 1 else 's'}"
+
+
 def format_ci(x, ci, digits=2):
   return f"{x:.{digits}f} [{ci[0]:.{digits}f}, {ci[1]:.{digits}f}]"
 
@@ -352,7 +357,7 @@ def training_tables(rows: list[dict]) -> list[str]:
   order = lambda x: (family_order(x[0][0]), x[0][0], x[0][1], x[0][2], -x[0][3])
   for (family, per_update, backend, seeds), fam_rows in sorted(groups.items(), key=order):
     protocol = "the paper's protocol" if per_update == 1 else "batched"
-    out += [f"### {family} on {backend}, {seeds} seeds: {per_update} episode(s) per update ({protocol})", "",
+    out += [f"### {family} on {backend}, {count(seeds, 'seed')}: {per_update} episode(s) per update ({protocol})", "",
             "| task | algorithm | backend | final success [95% CI] | IQM | final return [95% CI] | episodes to 50% | to 90% | AUC | seeds | episodes | episodes/update | NaN seeds | device | versions | code |",
             "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in fam_rows:
@@ -379,7 +384,7 @@ def alpha_tables(rows: list[dict]) -> list[str]:
     alphas = sorted({a for t in by_task.values() for a in t})
     if len(alphas) < 2:
       continue
-    out += [f"### {family} on {backend} ({episodes} episodes, {per_update} per update, {-seeds} seeds)", "",
+    out += [f"### {family} on {backend} ({episodes} episodes, {per_update} per update, {count(-seeds, 'seed')})", "",
             "| task | " + " | ".join(f"alpha {a:g}" for a in alphas) + " |", "|---|" + "---|" * len(alphas)]
     for task, by_alpha in sorted(by_task.items()):
       cells = [format_ci(by_alpha[a]["success"], by_alpha[a]["success_ci"]) if a in by_alpha else "-" for a in alphas]

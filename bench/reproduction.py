@@ -35,7 +35,7 @@ def _protocol(run) -> tuple:
 
 def _describe(protocol) -> str:
   num_envs, off_budget, seeds, episodes, shared = protocol
-  return (f"{-seeds} seeds, {-episodes} episodes{' (not the paper budget)' if off_budget else ''}, {num_envs}/update"
+  return (f"{leaderboard.count(-seeds, 'seed')}, {-episodes} episodes{' (not the paper budget)' if off_budget else ''}, {num_envs}/update"
           + (", tasks in one world" if shared else ""))
 
 
@@ -271,7 +271,8 @@ def control(runs, indexes, backend) -> list[str]:
       if a2c:
         row = leaderboard.task_row(twin, task)
         paired = row["success_ids"] is not None and a2c[0]["success_ids"] == row["success_ids"]
-        cells.append(f"{task}: A2C ({a2c[0]['seeds']} seeds) {_fmt(a2c[0])}, MT-AC alpha 0 ({row['seeds']} seeds) "
+        cells.append(f"{task}: A2C ({leaderboard.count(a2c[0]['seeds'], 'seed')}) {_fmt(a2c[0])}, "
+                     f"MT-AC alpha 0 ({leaderboard.count(row['seeds'], 'seed')}) "
                      f"{_fmt(row)}{'' if paired else ' (different seeds)'}")
     if cells:
       lines += ["", "Control, the same algorithm run twice (A2C; MT-AC at alpha 0, whose actors get exactly "

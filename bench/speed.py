@@ -232,7 +232,7 @@ def add_parser(sub):
 
 
 PHYSICS_DEFAULTS = {"tasks": ",".join(f"{family}-2" for family in envs.FAMILIES), "steps": 100, "no_rollout": False}
-TRAIN_DEFAULTS = {"algo": ",".join(algos.ALGOS), "families": "reacher", "updates": 5, "seeds": 1,
+TRAIN_DEFAULTS = {"algo": ",".join(algos.PAPER_ALGOS), "families": "reacher", "updates": 5, "seeds": 1,
                   "together": False, "fuse_tasks": "off"}
 
 

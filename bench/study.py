@@ -28,7 +28,7 @@ QUICK = {"families": ("reacher",), "seeds": 3, "episodes": 150, "batches": (1, 1
 
 def add_parser(sub):
   p = sub.add_parser("run", help="the whole study on one backend (--quick: a 5-minute CPU version)")
-  train_cmd.add_job_arguments(p, algo_default=",".join(algos.ALGOS))   # --episodes: every family's budget
+  train_cmd.add_job_arguments(p, algo_default=",".join(algos.PAPER_ALGOS))   # --episodes: every family's budget
   p.add_argument("--quick", action="store_true", help="reduced suite, <= 5 min on 2 CPU cores")
   p.add_argument("--families", default=None, help="comma list (default: all; --quick: reacher)")
   p.add_argument("--alpha-sweep", nargs="?", const="0,0.25,0.5,0.75,1", default=None,

@@ -281,7 +281,7 @@ def _write(job, trainer, logs, failure, params, timing, out_dir) -> list[Path]:
 def add_job_arguments(p: argparse.ArgumentParser, algo_default: str) -> None:
   """What a training job is made of, shared by `bench train` and `bench run` (job_from_args)."""
   p.add_argument("--algo", default=algo_default, help=f"comma list of {', '.join(algos.ALGOS)}; a name may "
-                 "carry overrides of its own config fields, e.g. mtac@alpha=0.25")
+                 "carry overrides of its own config fields, e.g. mtac@alpha=0.25 (default: %(default)s)")
   p.add_argument("--backend", default=envs.DEFAULT_BACKEND, help=f"one of {', '.join(envs.BACKENDS)}")
   p.add_argument("--seeds", type=positive_int, default=None)
   p.add_argument("--episodes", type=positive_int, default=None, help="episodes per task (rounded up to a whole number of updates of --num-envs each)")

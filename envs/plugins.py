@@ -15,17 +15,30 @@ def import_all(package: str, path, first: tuple[str, ...] = ()) -> None:
     importlib.import_module(f"{package}.{name}")
 
 
-def registrar(table: dict, attribute: str):
+def registrar(table: dict, attribute: str, kind: str, dataclass: bool = False):
   """A decorator factory: `@register("name")` puts the class in `table` under "name" and sets
-  `cls.<attribute> = "name"` (the families' and algorithms' registries)."""
+  `cls.<attribute> = "name"` (the families' and algorithms' registries). `kind` names what is
+  registered in errors. With `dataclass`, the class must be decorated
+  `@dataclasses.dataclass(frozen=True)` itself, below the register decorator: an undecorated
+  subclass keeps its parent's fields, so a default it sets (a family's episode_length) would be
+  ignored without a word."""
   def register(name: str):
     def wrap(cls):
-      refuse_duplicate(table, name, cls, attribute)
+      if dataclass:
+        require_frozen_dataclass(cls, f"{kind} {name!r}")
+      refuse_duplicate(table, name, cls, kind)
       setattr(cls, attribute, name)
       table[name] = cls
       return cls
     return wrap
   return register
+
+
+def require_frozen_dataclass(cls, what: str) -> None:
+  params = cls.__dict__.get("__dataclass_params__")
+  if params is None or not params.frozen:
+    raise TypeError(f"{what}: decorate {cls.__name__} with @dataclasses.dataclass(frozen=True) (below the "
+                    f"register decorator); without it the fields and defaults it declares are ignored")
 
 
 def refuse_duplicate(table: dict, name: str, new, kind: str) -> None:

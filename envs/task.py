@@ -27,7 +27,7 @@ from envs.plugins import registrar
 
 JOINT_SLOT = 3  # cos, sin, velocity
 FAMILIES: dict[str, type["TaskSpec"]] = {}
-register_family = registrar(FAMILIES, "family")
+register_family = registrar(FAMILIES, "family", kind="task family", dataclass=True)
 
 
 @dataclasses.dataclass(frozen=True)

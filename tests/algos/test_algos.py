@@ -172,6 +172,10 @@ def test_a_variant_overrides_only_its_own_config_fields():
     algos.parse_variant("ppo@alpha=1")
   with pytest.raises(ValueError, match="alpha must be in"):
     algos.make("mtac@alpha=2", base, specs)
+  with pytest.raises(ValueError, match="alpha takes a number, got 'x'"):
+    algos.parse_variant("mtac@alpha=x")
+  with pytest.raises(ValueError, match="n_step takes an integer, got '2.5'"):
+    algos.parse_variant("mtac@n_step=2.5")
 
 
 def test_a_new_algorithm_brings_its_own_hyperparameters_in_its_own_class(monkeypatch, tmp_path):
@@ -185,14 +189,20 @@ def test_a_new_algorithm_brings_its_own_hyperparameters_in_its_own_class(monkeyp
   @dataclasses.dataclass(frozen=True)
   class ClippedConfig(Config):
     clip: float = 0.2
+    normalise: bool = False
 
   class Clipped(algos.ALGOS["a2c"]):
     name = "clipped"
     Config = ClippedConfig
 
   monkeypatch.setitem(algos.ALGOS, "clipped", Clipped)
-  assert Clipped.settings() == ("n_step", "gamma", "init_log_std", "entropy_coef", "clip")
+  assert Clipped.settings() == ("n_step", "gamma", "init_log_std", "entropy_coef", "clip", "normalise")
   assert algos.make("clipped@clip=0.1", Config(), TASKS).config == ClippedConfig(clip=0.1)
+  assert algos.parse_variant("clipped@normalise=True") == ("clipped", {"normalise": True})
+  with pytest.raises(ValueError, match="normalise takes true or false, got '1'"):
+    algos.parse_variant("clipped@normalise=1")
+  # `bench run` keeps to the paper's four: a new algorithm must not change the study's run ids.
+  assert build_parser().parse_args(["run"]).algo == ",".join(algos.PAPER_ALGOS)
   path = tmp_path / "config.json"
   path.write_text(json.dumps({"clip": 0.123456789}))
   job = train.job_from_args(build_parser().parse_args(["train", "--algo", "clipped,a2c", "--config", str(path)]))
@@ -212,6 +222,33 @@ def test_a_config_subclass_may_not_redefine_a_common_field():
   with pytest.raises(TypeError, match="redefines the common field 'n_step'"):
     class Short(algos.ALGOS["a2c"]):
       Config = ShortConfig
+
+
+def test_an_algorithm_config_without_the_dataclass_decorator_is_refused():
+  """Its fields would not be dataclass fields, so name@field=... and --config would not see them."""
+  class LooseConfig(Config):
+    clip: float = 0.2
+
+  with pytest.raises(TypeError, match=r"decorate LooseConfig with @dataclasses.dataclass\(frozen=True\)"):
+    class Loose(algos.ALGOS["a2c"]):
+      Config = LooseConfig
+
+
+@pytest.mark.parametrize("name", list(algos.ALGOS))
+def test_every_registered_algorithm_acts_and_has_a_finite_loss_and_gradient(name):
+  """What the trainer needs of any algorithm, a new file's included: a policy of each task's
+  action size and a finite loss whose gradient reaches its parameters."""
+  algo = algos.make(name, algos.ALGOS[name].Config(), TASKS)
+  params = algo.init(jax.random.key(0))
+  for i, task in enumerate(TASKS):
+    mean, log_std = algo.policy(params, i, jnp.zeros(task.observation_size))
+    assert mean.shape[-1] == log_std.shape[-1] == task.action_size
+  batches = tuple(fake_batch(t, jax.random.key(i)) for i, t in enumerate(TASKS))
+  (loss, _), grads = jax.value_and_grad(algo.loss, has_aux=True)(params, batches)
+  assert np.isfinite(float(loss))
+  leaves = jax.tree.leaves(grads)
+  assert all(np.isfinite(np.asarray(g)).all() for g in leaves)
+  assert any(np.abs(np.asarray(g)).max() > 0 for g in leaves)
 
 
 def _gaussian_logp(mean, log_std, action):

@@ -1,3 +1,5 @@
+import dataclasses
+
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -108,11 +110,22 @@ def test_a_task_option_must_make_sense():
 
 def test_a_second_definition_under_a_taken_name_is_refused():
   from envs.task import register_family
-  with pytest.raises(ValueError, match="family 'reacher' is already registered by envs.reacher.ReacherSpec"):
+  with pytest.raises(ValueError, match="task family 'reacher' is already registered by envs.reacher.ReacherSpec"):
     @register_family("reacher")
+    @dataclasses.dataclass(frozen=True)
     class Copied(envs.FAMILIES["reacher"]):
       pass
   assert envs.FAMILIES["reacher"].__name__ == "ReacherSpec"
+
+
+def test_a_family_without_the_dataclass_decorator_is_refused():
+  """Its episode_length default would be ignored: the parent's dataclass __init__ sets 100."""
+  from envs.task import register_family
+  with pytest.raises(TypeError, match=r"task family 'longer': decorate Longer with @dataclasses.dataclass"):
+    @register_family("longer")
+    class Longer(envs.FAMILIES["reacher"]):
+      episode_length: int = 120
+  assert "longer" not in envs.FAMILIES
 
 
 def test_a_released_env_is_forgotten():
