@@ -1,4 +1,5 @@
-"""`python -m bench envs`: the tasks (the study's nine, then any of a user's own families), their own and padded sizes, the backends here."""
+"""`python -m bench envs`: the tasks (the study's nine, then any of a user's own families), their
+own and padded sizes, the backends here."""
 
 from __future__ import annotations
 

@@ -25,7 +25,7 @@ def registrar(table: dict, attribute: str, kind: str, dataclass: bool = False):
   def register(name: str):
     def wrap(cls):
       if dataclass:
-        require_frozen_dataclass(cls, f"{kind} {name!r}")
+        require_frozen_dataclass(cls, f"{kind} {name!r}", " (under the register decorator)")
       refuse_duplicate(table, name, cls, kind)
       setattr(cls, attribute, name)
       table[name] = cls
@@ -34,11 +34,11 @@ def registrar(table: dict, attribute: str, kind: str, dataclass: bool = False):
   return register
 
 
-def require_frozen_dataclass(cls, what: str) -> None:
+def require_frozen_dataclass(cls, what: str, where: str = "") -> None:
   params = cls.__dict__.get("__dataclass_params__")
   if params is None or not params.frozen:
-    raise TypeError(f"{what}: decorate {cls.__name__} with @dataclasses.dataclass(frozen=True) (below the "
-                    f"register decorator); without it the fields and defaults it declares are ignored")
+    raise TypeError(f"{what}: decorate {cls.__name__} with @dataclasses.dataclass(frozen=True){where}; "
+                    "without it the fields and defaults it declares are ignored")
 
 
 def refuse_duplicate(table: dict, name: str, new, kind: str) -> None:
