@@ -50,14 +50,13 @@ _TAKES = {bool: "true or false", int: "an integer", float: "a number"}
 
 
 def _setting(spec: str, key: str, text: str, kind: type):
-  """One override's value as its field types it ("True" and "true" for a bool)."""
+  """One override's value, parsed as JSON ("True" and "true" for a bool); refused here, with what
+  the field takes, where Config.from_dict (which also turns an int into a float) would refuse it."""
   try:
     value = json.loads(text.lower() if kind is bool else text)
   except json.JSONDecodeError:
     value = None
-  if kind is float and type(value) is int:
-    value = float(value)
-  if type(value) is not kind:
+  if not (type(value) is kind or (kind is float and type(value) is int)):
     raise ValueError(f"{spec!r}: {key} takes {_TAKES.get(kind, kind.__name__)}, got {text!r}")
   return value
 
