@@ -121,8 +121,9 @@ class Trainer:
       groups.setdefault(spec.episode_length if self.fuse_tasks or self.share_world else i, []).append(i)
     return [tuple(g) for g in groups.values()]
 
-  def _rollouts(self, params, task_keys) -> list[tuple[tuple[Batch, ...], tuple[dict, ...]]]:
+  def _rollouts(self, params, task_keys, training) -> list[tuple[tuple[Batch, ...], tuple[dict, ...]]]:
     """Per task, num_envs episodes for every algorithm: (batches, logs), one of each per algorithm.
+    `training` [A] is False for an algorithm this seed has frozen (see `_reset`).
 
     With `fuse_tasks`, tasks of one episode length (a family's) share one `lax.scan` whose every
     step steps all of them: on a GPU an update's time goes with the number of sequential steps
@@ -134,7 +135,7 @@ class Trainer:
       k_reset, k_act = zip(*(jax.random.split(task_keys[i]) for i in tasks))
       world = self.worlds.get(tasks)
       if world is None:
-        start = tuple(self._reset(i, k) for i, k in zip(tasks, k_reset))
+        start = tuple(self._reset(i, k, training) for i, k in zip(tasks, k_reset))
 
         def step(carry, keys, tasks=tasks):
           stepped = [self._step(params, i, c, keys[j]) for j, (i, c) in enumerate(zip(tasks, carry))]
@@ -142,7 +143,7 @@ class Trainer:
       else:
         A, E = len(self.algos), self.config.num_envs
         joint, states = jax.vmap(world.reset)(tuple(jnp.tile(jax.random.split(k, E), A) for k in k_reset))
-        start = (joint, tuple((s, jnp.ones(A * E)) for s in states))
+        start = (joint, tuple((s, self._alive(training)) for s in states))
 
         def step(carry, keys, tasks=tasks, world=world):
           joint, carries = carry
@@ -158,11 +159,20 @@ class Trainer:
         out[i] = self._batches(traj[j], last[j][0].obs)
     return out
 
-  def _reset(self, i: int, key):
+  def _reset(self, i: int, key, training):
     """The step carry (state, alive) of task i's A * E fresh worlds: the same E resets for every
     algorithm (see the module docstring)."""
     A, E = len(self.algos), self.config.num_envs
-    return jax.vmap(self.envs[i].reset)(jnp.tile(jax.random.split(key, E), A)), jnp.ones(A * E)
+    return jax.vmap(self.envs[i].reset)(jnp.tile(jax.random.split(key, E), A)), self._alive(training)
+
+  def _alive(self, training):
+    """[A * E]: 1 for the worlds of an algorithm still training. A frozen one's worlds start their
+    episode as ended, so they get zero control (`_act`) and no steps in the batch: its results stop
+    at the failure (bench/train.py), and stepping on a policy that went non-finite costs every
+    seed: a NaN world never meets the solver's tolerance, and a vmapped solver loop runs until its
+    slowest lane stops. (A2C on reacher-2, mjx, 2 seeds, 30 updates on 2 CPU cores: 104 s with one
+    seed's parameters NaN against 2.6 s with none, before this; 5 s after.)"""
+    return jnp.repeat(training.astype(jnp.float32), self.config.num_envs)
 
   def _act(self, params, i: int, carry, key):
     """Task i's A * E actions, each algorithm acting on its own slice (the same noise).
@@ -222,7 +232,7 @@ class Trainer:
   def _update(self, state: TrainState, _):
     key, *task_keys = jax.random.split(state.key, len(self.specs) + 1)
     # per_task[i] = (batches per algorithm, logs per algorithm)
-    per_task = self._rollouts(state.params, task_keys)
+    per_task = self._rollouts(state.params, task_keys, state.failure == 0)
 
     def total_loss(params):
       losses = tuple(algo.loss(params[a], tuple(b[a] for b, _ in per_task))

@@ -53,6 +53,9 @@ def test_a_nan_in_one_seed_is_flagged_and_spares_the_others(trainer):
   failure = np.asarray(state.failure)           # [seeds, algorithms]
   assert failure.tolist() == [[0], [1]]          # seed 1, from its first update
   assert np.asarray(logs[0]["tasks"][0]["nonfinite"])[1, 0] > 0
+  # From then on the frozen seed's worlds take no steps (their physics would only cost time).
+  steps = np.asarray(logs[0]["tasks"][0]["steps"])
+  assert (steps[1, 1:] == 0).all() and (steps[0] > 0).all()
   assert np.isfinite(np.asarray(logs[0]["loss"])[0]).all()
   assert np.all(np.isfinite(np.asarray(jax.tree.leaves(state.params)[0])[0]))
 
