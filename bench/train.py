@@ -186,13 +186,17 @@ class _Lines:
 
 def _postfix(job, chunk_logs) -> dict:
   """Per algorithm, success and return over the chunk's episodes (every task, seed and update of
-  the chunk: the last episode alone reads 0 or 1/(tasks x seeds) and hides slow progress)."""
+  the chunk: the last episode alone reads 0 or 1/(tasks x seeds) and hides slow progress), and
+  how many seeds are frozen. A frozen seed's episodes take no steps (algos/train.py) and are
+  left out, as the results leave them out."""
   out = {}
   for a, name in enumerate(job.algos):
     tasks = chunk_logs[a]["tasks"]
-    succ = np.nanmean([np.asarray(t["success"]).mean() for t in tasks])
-    ret = np.nanmean([np.asarray(t["return"]).mean() for t in tasks])
-    out[name] = f"{succ:.2f}/{ret:.0f}"
+    played = [np.asarray(t["steps"]) > 0 for t in tasks]        # [seeds, updates] per task
+    mean = lambda key: np.concatenate([np.asarray(t[key])[m] for t, m in zip(tasks, played)]).mean() \
+        if any(m.any() for m in played) else np.nan
+    frozen = int((~played[0][:, -1]).sum())
+    out[name] = f"{mean('success'):.2f}/{mean('return'):.0f}" + (f" ({frozen} frozen)" if frozen else "")
   return out
 
 

@@ -18,10 +18,25 @@ def test_progress_in_a_log_file_is_plain_lines(capsys):
   assert err.splitlines()[-1].startswith("a2c on reacher-2 [mjx]: 100% 10/10")
 
 
+def _task(success, ret, steps=None):
+  """A task's log over a chunk, each value [seeds, updates]."""
+  success = np.array(success, float)
+  return {"success": success, "return": np.array(ret, float),
+          "steps": np.full(success.shape, 50) if steps is None else np.array(steps)}
+
+
 def test_progress_shows_success_and_return_over_the_whole_chunk():
   job = train.Job(Config(), ("a2c", "mtac"), ("reacher-2", "reacher-3"), "mjx")
-  task = lambda success, ret: {"success": np.array(success, float), "return": np.array(ret, float)}
-  # [seeds, updates] per task: one success in the chunk's 8 episodes of a2c; the last update's are all 0.
-  chunk = ({"tasks": (task([[1, 0], [0, 0]], [[-10, -20], [-30, -40]]), task([[0, 0], [0, 0]], [[-10] * 2] * 2))},
-           {"tasks": (task([[1, 1], [1, 1]], [[-5] * 2] * 2), task([[1, 1], [1, 1]], [[-5] * 2] * 2))})
+  # One success in the chunk's 8 episodes of a2c; the last update's are all 0.
+  chunk = ({"tasks": (_task([[1, 0], [0, 0]], [[-10, -20], [-30, -40]]), _task([[0, 0], [0, 0]], [[-10] * 2] * 2))},
+           {"tasks": (_task([[1, 1], [1, 1]], [[-5] * 2] * 2), _task([[1, 1], [1, 1]], [[-5] * 2] * 2))})
   assert train._postfix(job, chunk) == {"a2c": "0.12/-18", "mtac": "1.00/-5"}
+
+
+def test_progress_leaves_out_frozen_seeds_and_counts_them():
+  """Seed 1 froze after the chunk's first update: its later episodes took no steps (and read 0)."""
+  job = train.Job(Config(), ("a2c",), ("reacher-2",), "mjx")
+  chunk = ({"tasks": (_task([[1, 1], [0, 0]], [[-10, -20], [-30, 0]], steps=[[9, 9], [50, 0]]),)},)
+  assert train._postfix(job, chunk) == {"a2c": "0.67/-20 (1 frozen)"}
+  everything = ({"tasks": (_task([[0]], [[0]], steps=[[0]]),)},)
+  assert train._postfix(job, everything) == {"a2c": "nan/nan (1 frozen)"}
