@@ -74,18 +74,18 @@ def test_an_algorithm_runs_the_same_whichever_algorithms_train_beside_it():
     np.testing.assert_allclose(np.asarray(x), np.asarray(y), rtol=1e-4, atol=1e-6)
 
 
-@pytest.mark.parametrize("algo_names,tasks", [(("a2c",), ("reacher-2", "insert-2", "reacher-3")),
-                                              (("a2c", "mtac"), ("grasp-2", "grasp-4"))])
-def test_tasks_stepped_in_one_scan_or_one_world_give_the_same_bits(algo_names, tasks):
+def test_tasks_stepped_in_one_scan_or_one_world_give_the_same_bits():
   """fuse_tasks only changes the schedule (one scan per episode length instead of one per task),
   and share_world steps those tasks as one physics world, which on MuJoCo C is each task's own
   physics to the bit while no contact is made (none is in these two short updates; see
   tests/envs/test_world.py for contacts): the keys, hence the runs, are the same. Tasks of two
-  lengths exercise the grouping (insert-2 stays alone)."""
+  lengths, out of order, exercise the grouping (reacher-2 stays alone between the Grasp pair,
+  whose world holds a ball per arm). A2C alone, as MT-AC and Distral take one family's tasks."""
+  tasks = ("grasp-2", "reacher-2", "grasp-4")
   cfg = Config(seeds=1, episodes=2 * 2, num_envs=2, chunk=2)
   out = []
   for fuse, share in ((False, False), (True, False), (False, True)):
-    trainer = Trainer(cfg, algo_names, tasks, backend="mujoco", fuse_tasks=fuse, share_world=share)
+    trainer = Trainer(cfg, ("a2c",), tasks, backend="mujoco", fuse_tasks=fuse, share_world=share)
     assert len(trainer.worlds) == share
     in_world = {i for group in trainer.worlds for i in group}
     assert set(trainer.envs) == set(range(len(tasks))) - in_world   # no physics built twice
