@@ -62,10 +62,11 @@ def test_a_nan_in_one_seed_is_flagged_and_spares_the_others(trainer):
 
 def test_an_algorithm_runs_the_same_whichever_algorithms_train_beside_it():
   """All algorithms of a program draw the same random numbers, so a seed's A2C run does not
-  depend on whether Distral (or nothing) trains with it."""
+  depend on whether Distral (or nothing) trains with it. (On MuJoCo C, which compiles in half
+  MJX's time: the claim is about the keys, whatever the physics.)"""
   cfg = Config(seeds=2, episodes=4 * 3, num_envs=4, chunk=3, learning_rate=1e-2)
-  alone = Trainer(cfg, ("a2c",), ("reacher-2",), backend="mjx")
-  beside = Trainer(cfg, ("distral-1col", "a2c"), ("reacher-2",), backend="mjx")
+  alone = Trainer(cfg, ("a2c",), ("reacher-2",), backend="mujoco")
+  beside = Trainer(cfg, ("distral-1col", "a2c"), ("reacher-2",), backend="mujoco")
   a, logs_a = alone.run_chunk(alone.init(jax.random.key(3)))
   b, logs_b = beside.run_chunk(beside.init(jax.random.key(3)))
   np.testing.assert_allclose(np.asarray(logs_a[0]["tasks"][0]["return"]),
