@@ -171,7 +171,7 @@ class Trainer:
     at the failure (bench/train.py), and stepping on a policy that went non-finite costs every
     seed: a NaN world never meets the solver's tolerance, and a vmapped solver loop runs until its
     slowest lane stops. (A2C on reacher-2, mjx, 2 seeds, 30 updates on 2 CPU cores: 104 s with one
-    seed's parameters NaN against 2.6 s with none, before this; 5 s after.)"""
+    seed's parameters NaN against 2.6 s with none, before this; 4.9 to 6.7 s after.)"""
     return jnp.repeat(training.astype(jnp.float32), self.config.num_envs)
 
   def _act(self, params, i: int, carry, key):

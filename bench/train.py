@@ -193,8 +193,9 @@ def _postfix(job, chunk_logs) -> dict:
   for a, name in enumerate(job.algos):
     tasks = chunk_logs[a]["tasks"]
     played = [np.asarray(t["steps"]) > 0 for t in tasks]        # [seeds, updates] per task
-    mean = lambda key: np.concatenate([np.asarray(t[key])[m] for t, m in zip(tasks, played)]).mean() \
-        if any(m.any() for m in played) else np.nan
+    def mean(key):
+      kept = np.concatenate([np.asarray(t[key])[m] for t, m in zip(tasks, played)])
+      return kept.mean() if kept.size else np.nan
     frozen = int((~played[0][:, -1]).sum())
     out[name] = f"{mean('success'):.2f}/{mean('return'):.0f}" + (f" ({frozen} frozen)" if frozen else "")
   return out
