@@ -46,10 +46,14 @@ def test_a2c_learns_reacher_2(trainer):
 
 
 def test_a_nan_in_one_seed_is_flagged_and_spares_the_others(trainer):
+  clean, _ = trainer.run_chunk(trainer.init(jax.random.key(0)))
   state = trainer.init(jax.random.key(0))
   poisoned = jax.tree.map(lambda x: x.at[1].set(jnp.nan), state.params)
   state = state.replace(params=poisoned)
   state, logs = trainer.run_chunk(state)
+  # Seed 0 trains to the same bits as without the NaN beside it.
+  for x, y in zip(jax.tree.leaves(clean.params), jax.tree.leaves(state.params)):
+    np.testing.assert_array_equal(np.asarray(x)[0], np.asarray(y)[0])
   failure = np.asarray(state.failure)           # [seeds, algorithms]
   assert failure.tolist() == [[0], [1]]          # seed 1, from its first update
   assert np.asarray(logs[0]["tasks"][0]["nonfinite"])[1, 0] > 0
