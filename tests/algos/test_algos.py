@@ -301,6 +301,56 @@ def test_distral_distils_pi0_towards_the_task_policies_only():
     np.testing.assert_allclose(x, y, rtol=1e-4, atol=1e-7)
 
 
+def test_distral_2col_trains_pi0_through_the_composed_policy_and_the_distillation_term():
+  """In 2col, pi_0 is a column of every task's policy: its gradient is the policy gradient through
+  the composed pi_i (Teh et al., Eq. 5) plus c_KL * KL(pi_i || pi_0) with pi_i held fixed, written
+  out here from `compose` and the closed forms, over partly valid episodes."""
+  cfg = DistralConfig(kl_coef=0.2, ent_coef=0.05, n_step=3, gamma=0.9)
+  algo = algos.make("distral-2col", cfg, TASKS)
+  params = algo.init(jax.random.key(0))
+  batches = tuple(fake_batch(t, jax.random.key(i + 1)).replace(
+      valid=jnp.asarray([[1, 1, 1]] * 5 + [[1, 0, 1]] * 2, jnp.float32)) for i, t in enumerate(TASKS))
+  a, b = algo.alpha_beta
+  np.testing.assert_allclose((a, b), (0.2 / 0.25, 1 / 0.25))
+
+  def objective(distilled):
+    total = 0.0
+    for i, (task, batch) in enumerate(zip(TASKS, batches)):
+      obs, valid = batch.obs[:-1], batch.valid
+      rewards = algo.regularised_rewards(params, i, batch)          # a constant (Eq. 1)
+      values = algo.critic_net().apply(params["tasks"][i]["critic"], batch.obs)
+      adv = jax.vmap(lambda r, v, d: core.advantages(r, v, d, 3, 0.9)[0], in_axes=1, out_axes=1)(
+          rewards, values, batch.terminated)
+      pi0 = algo.distilled({**params, "distilled": distilled}, i, obs)
+      own = algo.actor_net(task, 0.5 * np.log(b / (1 - a))).apply(params["tasks"][i]["actor"], obs)
+      pi_i = compose(*pi0, *own, a, b)
+      mean = lambda x: jnp.sum(x * valid) / jnp.sum(valid)
+      total = total - mean(adv * nets.log_prob(*pi_i, batch.actions))
+      total = total + 0.2 * mean(nets.kl(*jax.lax.stop_gradient(pi_i), *pi0))
+    return total
+
+  expected = jax.jit(jax.grad(objective))(params["distilled"])      # jit: 40 s op by op, 3 s compiled
+  grad = jax.jit(jax.grad(lambda p: algo.loss(p, batches)[0]))(params)["distilled"]
+  jax.tree.map(lambda g, e: np.testing.assert_allclose(g, e, rtol=2e-4, atol=1e-7), grad, expected)
+
+
+def test_the_entropy_bonus_adds_minus_its_coefficient_times_the_mean_entropy_per_task():
+  """Config.entropy_coef (0 in the paper): each task's loss gains -c * H(pi_i) averaged over its
+  valid steps, H of a diagonal Gaussian = sum(log_std + 0.5 log(2 pi e))."""
+  batches = tuple(fake_batch(t, jax.random.key(i + 1)).replace(
+      valid=jnp.asarray([[1, 1, 1]] * 4 + [[0, 1, 1]] * 3, jnp.float32)) for i, t in enumerate(TASKS))
+  plain, bonus = algos.make("a2c", Config(), TASKS), algos.make("a2c", Config(entropy_coef=0.3), TASKS)
+  params = plain.init(jax.random.key(0))
+  params["tasks"] = tuple({**p, "actor": jax.tree.map(lambda x: x + 0.1, p["actor"])} for p in params["tasks"])
+  expected = 0.0
+  for i, batch in enumerate(batches):
+    _, log_std = plain.policy(params, i, batch.obs[:-1])
+    h = np.sum(np.asarray(log_std, np.float64) + 0.5 * np.log(2 * np.pi * np.e), -1)
+    valid = np.asarray(batch.valid)
+    expected -= 0.3 * (h * valid).sum() / valid.sum()
+  np.testing.assert_allclose(bonus.loss(params, batches)[0] - plain.loss(params, batches)[0], expected, rtol=1e-4)
+
+
 def test_distral_2col_starts_at_the_common_initial_std():
   cfg = Config()
   algo = algos.make("distral-2col", cfg, TASKS)

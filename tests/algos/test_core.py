@@ -58,3 +58,22 @@ def test_advantage_is_target_minus_value():
   np.testing.assert_allclose(adv, y - v[:2])
 
 
+
+
+def test_a_success_on_the_last_step_bootstraps_nothing():
+  """The episode's last transition reaches the goal: terminal, so V(s_T) is never read, even by
+  windows that would otherwise run past T (n > T)."""
+  r = jnp.array([1.0, 2.0, 3.0])
+  v = jnp.array([10.0, 20.0, 30.0, 1e6])
+  y = core.n_step_targets(r, v, jnp.array([0.0, 0.0, 1.0]), n=5, gamma=G)
+  np.testing.assert_allclose(y, [1 + G * 2 + G**2 * 3, 2 + G * 3, 3])
+
+
+def test_windows_of_an_episode_that_ended_never_read_past_its_end():
+  """A success at step 2 of a 6-step batch: the steps after it are masked out of the losses, and
+  what they hold (here 1e6, finite as the trainer makes them) must not reach a valid step's target."""
+  r = jnp.array([1.0, 2.0, 3.0, 1e6, 1e6, 1e6])
+  v = jnp.array([10.0, 20.0, 30.0, 1e6, 1e6, 1e6, 1e6])
+  term = jnp.array([0.0, 0.0, 1.0, 0.0, 0.0, 0.0])
+  y = core.n_step_targets(r, v, term, n=3, gamma=G)
+  np.testing.assert_allclose(y[:3], [1 + G * 2 + G**2 * 3, 2 + G * 3, 3])
