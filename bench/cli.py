@@ -32,3 +32,14 @@ def positive_int(text: str) -> int:
   if value <= 0:
     raise argparse.ArgumentTypeError(f"must be a positive integer, got {value}")
   return value
+
+
+def seed_int(text: str) -> int:
+  """A job's --seed: jax.random.key takes an unsigned 32-bit seed here."""
+  try:
+    value = int(text)
+  except ValueError:
+    raise argparse.ArgumentTypeError(f"expected an integer in [0, 2**32), got {text!r}") from None
+  if not 0 <= value < 2**32:
+    raise argparse.ArgumentTypeError(f"must be an integer in [0, 2**32), got {value}")
+  return value

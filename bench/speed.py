@@ -203,18 +203,27 @@ def measure_training(family: str, backend: str, num_envs: int, updates: int, alg
   return rows
 
 
+# --batch is both modes' flag, with a default of each mode's own.
+PHYSICS_DEFAULTS = {"tasks": ",".join(f"{family}-2" for family in envs.FAMILIES), "batch": DEFAULT_BATCHES,
+                    "steps": 100, "no_rollout": False}
+TRAIN_DEFAULTS = {"batch": "1", "algo": ",".join(algos.PAPER_ALGOS), "families": "reacher", "updates": 5, "seeds": 1,
+                  "together": False, "fuse_tasks": "off"}
+
+
 def add_parser(sub):
   p = sub.add_parser("speed", help="steps/s per backend/task/batch -> results/speed/<card>/")
   p.add_argument("--backend", default=envs.DEFAULT_BACKEND, help="comma list of backends")
   # The defaults of each mode's own flags are filled in by main (PHYSICS_DEFAULTS, TRAIN_DEFAULTS),
   # so that a flag given in the other mode is refused rather than silently ignored.
   p.add_argument("--tasks", default=None, help=f"comma list (default {PHYSICS_DEFAULTS['tasks']})")
-  p.add_argument("--batch", default=DEFAULT_BATCHES,
-                 help="comma list of batch sizes (worlds); with --train, episodes per task per update")
+  p.add_argument("--batch", default=None,
+                 help=f"comma list of batch sizes, worlds (default {DEFAULT_BATCHES}); with --train, episodes "
+                      f"per task per update (default {TRAIN_DEFAULTS['batch']}, the paper's protocol)")
   p.add_argument("--steps", type=positive_int, default=None, help="control steps per measurement (default 100)")
   p.add_argument("--no-rollout", action="store_true", help="skip the mujoco.rollout baseline")
   p.add_argument("--train", action="store_true", help="measure training throughput instead")
-  p.add_argument("--algo", default=None, help="with --train: comma list (default: all)")
+  p.add_argument("--algo", default=None, help="with --train: comma list (default: the paper's four, "
+                 f"{TRAIN_DEFAULTS['algo']})")
   p.add_argument("--families", default=None, help="with --train: comma list (default reacher)")
   p.add_argument("--updates", type=positive_int, default=None, help="with --train: updates measured (default 5)")
   p.add_argument("--seeds", type=positive_int, default=None,
@@ -231,15 +240,10 @@ def add_parser(sub):
   p.set_defaults(run=main)
 
 
-PHYSICS_DEFAULTS = {"tasks": ",".join(f"{family}-2" for family in envs.FAMILIES), "steps": 100, "no_rollout": False}
-TRAIN_DEFAULTS = {"algo": ",".join(algos.PAPER_ALGOS), "families": "reacher", "updates": 5, "seeds": 1,
-                  "together": False, "fuse_tasks": "off"}
-
-
 def _fill_defaults(args: argparse.Namespace) -> argparse.Namespace:
   """The mode's own flags with their defaults; a flag of the other mode, given, is refused."""
   own, other = (TRAIN_DEFAULTS, PHYSICS_DEFAULTS) if args.train else (PHYSICS_DEFAULTS, TRAIN_DEFAULTS)
-  given = [f"--{k.replace('_', '-')}" for k in other if getattr(args, k) not in (None, False)]
+  given = [f"--{k.replace('_', '-')}" for k in other if k not in own and getattr(args, k) not in (None, False)]
   if given:
     raise UsageError(f"{', '.join(given)} {'apply' if len(given) > 1 else 'applies'} "
                      f"{'without' if args.train else 'only with'} --train; leave "

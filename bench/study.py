@@ -83,8 +83,7 @@ def main(args: argparse.Namespace) -> None:
       speed.physics_matrix(args.backend, tasks, tuple(int(b) for b in speed.DEFAULT_BATCHES.split(",")), 100,
                            out / f"{args.backend}.json", resume=args.resume)
   for job in jobs:
-    for path in train_cmd.train(job, root / "runs", checkpoints, args.resume, progress=not args.no_progress):
-      print(f"wrote {path}")
+    train_cmd.train(job, root / "runs", checkpoints, args.resume, progress=not args.no_progress)
   leaderboard.main(argparse.Namespace(results=str(root)))
   plots.main(argparse.Namespace(results=str(root)))
   print(f"{'REDUCED (--quick) ' if args.quick else ''}suite on {args.backend} done in "

@@ -24,7 +24,7 @@ import envs
 from algos.config import Config
 from algos.train import Trainer, check_placement
 from bench import checkpoint, results
-from bench.cli import UsageError, positive_int, refuse_repeats
+from bench.cli import UsageError, positive_int, refuse_repeats, seed_int
 
 CURVE_POINTS = 200   # curves are stored as the mean over this many equal bins of episodes
 
@@ -154,6 +154,8 @@ def train(job: Job, out_dir: Path = results.ROOT / "runs", checkpoint_dir: Path 
             "first_chunk_with_compile_s": round(compile_s or 0.0, 2), "commits": commits,
             "sources": sources, "cards": cards}
   paths = _write(job, trainer, logs, failure, state.params, timing, out_dir)
+  for path in paths:
+    print(f"wrote {path}")
   if ckpt.exists() and len(logs) == n_chunks:
     ckpt.unlink()
   return paths
@@ -288,13 +290,19 @@ def add_job_arguments(p: argparse.ArgumentParser, algo_default: str) -> None:
   p.add_argument("--algo", default=algo_default, help=f"comma list of {', '.join(algos.ALGOS)}; a name may "
                  "carry overrides of its own config fields, e.g. mtac@alpha=0.25 (default: %(default)s)")
   p.add_argument("--backend", default=envs.DEFAULT_BACKEND, help=f"one of {', '.join(envs.BACKENDS)}")
-  p.add_argument("--seeds", type=positive_int, default=None)
-  p.add_argument("--episodes", type=positive_int, default=None, help="episodes per task (rounded up to a whole number of updates of --num-envs each)")
-  p.add_argument("--num-envs", type=positive_int, default=None, help="episodes per task per update")
-  p.add_argument("--alpha", type=float, default=None, help="MT-AC's transfer weight")
+  defaults = Config()
+  p.add_argument("--seeds", type=positive_int, default=None, help=f"seeds, vmapped (default {defaults.seeds})")
+  p.add_argument("--episodes", type=positive_int, default=None,
+                 help="episodes per task, rounded up to a whole number of updates of --num-envs each "
+                      "(default: the tasks' study budget, their family's study_episodes: "
+                      f"{', '.join(f'{n} {f.study_episodes}' for n, f in envs.FAMILIES.items())}; the largest "
+                      "where families mix)")
+  p.add_argument("--num-envs", type=positive_int, default=None,
+                 help=f"episodes per task per update (default {defaults.num_envs}, the paper's)")
+  p.add_argument("--alpha", type=float, default=None, help=f"MT-AC's transfer weight (default {algos.ALGOS['mtac'].Config().alpha})")
   p.add_argument("--config", help="JSON file of config fields: the common ones (algos/config.py) and "
                  "any algorithm's own (its Config, in its file under algos/)")
-  p.add_argument("--seed", type=int, default=0)
+  p.add_argument("--seed", type=seed_int, default=0, help="the job's random key (default 0)")
   p.add_argument("--devices", type=positive_int, default=1, help="split the seeds over N local devices")
   p.add_argument("--share-world", action="store_true",
                  help="step a family's tasks as one physics world: faster on a GPU at the paper's one "
@@ -368,7 +376,13 @@ def job_from_args(args, reduced: bool = False, **defaults) -> Job:
   given = tuple(s.strip() for s in args.algo.split(",") if s.strip())
   if not given:
     raise UsageError(f"--algo: name at least one of {', '.join(algos.ALGOS)}")
-  config, own = config_from_args(args, **defaults)
+  tasks = _job_tasks(args)
+  lengths = [envs.parse_task(t).episode_length for t in tasks]
+  if args.share_world and len(set(lengths)) == len(lengths):
+    raise UsageError(f"--share-world: no two of {', '.join(tasks)} have one episode length, so no world is "
+                     "shared; leave it out, or train a family (--family)")
+  budget = max(envs.parse_task(t).study_episodes for t in tasks)   # --episodes's default
+  config, own = config_from_args(args, **{"episodes": budget, **defaults})
   try:
     names = algorithm_names(given, own, config)
   except ValueError as e:
@@ -382,29 +396,29 @@ def job_from_args(args, reduced: bool = False, **defaults) -> Job:
     raise UsageError(f"--algo {args.algo} names one experiment twice: it is {', '.join(names)} once defaults "
                      "and --alpha/--config values are applied")
   refuse_repeats(names, "algorithm")
-  if args.family:
-    tasks = envs.family_tasks(args.family)
-  else:
-    tasks = (tuple(t.strip() for t in args.tasks.split(",") if t.strip()) if args.tasks is not None
-             else envs.family_tasks("reacher"))
-    if not tasks:
-      raise UsageError(f"--tasks {args.tasks!r} names no task; valid tasks: {', '.join(envs.TASKS)}")
-    for t in tasks:
-      envs.parse_task(t)   # an unknown task or link count says what is valid
-    refuse_repeats(tasks, "task")
   try:   # an unknown or uninstalled backend, or devices it cannot use: before anything is built
     check_placement(args.backend, args.devices, config.seeds)
   except ValueError as e:
     raise UsageError(str(e)) from None
-  lengths = [envs.parse_task(t).episode_length for t in tasks]
-  if args.share_world and len(set(lengths)) == len(lengths):
-    raise UsageError(f"--share-world: no two of {', '.join(tasks)} have one episode length, so no world is "
-                     "shared; leave it out, or train a family (--family)")
   return Job(config, tuple(names), tasks, args.backend, args.seed, reduced, args.devices, args.share_world)
+
+
+def _job_tasks(args) -> tuple[str, ...]:
+  """--family's tasks, or --tasks checked (reacher's when neither is given)."""
+  if args.family:
+    return envs.family_tasks(args.family)
+  if args.tasks is None:
+    return envs.family_tasks("reacher")
+  tasks = tuple(t.strip() for t in args.tasks.split(",") if t.strip())
+  if not tasks:
+    raise UsageError(f"--tasks {args.tasks!r} names no task; valid tasks: {', '.join(envs.TASKS)}")
+  for t in tasks:
+    envs.parse_task(t)   # an unknown task or link count says what is valid
+  refuse_repeats(tasks, "task")
+  return tasks
 
 
 def main(args) -> None:
   job = job_from_args(args)
   ckpt = Path(args.checkpoint_dir) if args.checkpoint_dir else None
-  for path in train(job, Path(args.out), ckpt, args.resume, not args.no_progress):
-    print(f"wrote {path}")
+  train(job, Path(args.out), ckpt, args.resume, not args.no_progress)

@@ -48,6 +48,8 @@ BAD = [
     (["train", "--tasks", ","], "names no task; valid tasks: reacher-2"),
     (["train", "--devices", "2", "--seeds", "3"], "--devices 2: this host has 1 cpu device(s)"),
     (["run", "--devices", "2"], "--devices 2: this host has 1 cpu device(s)"),   # before any speed point
+    (["train", "--seed", "99999999999999999999"], "--seed: must be an integer in [0, 2**32)"),
+    (["train", "--seed", "-1"], "--seed: must be an integer in [0, 2**32)"),
     (["parity", "--steps", "0"], "must be a positive integer"),
     (["run", "--devices", "0", "--no-speed"], "must be a positive integer"),
     (["render", "--task", "reacher-2", "--steps", "0"], "must be a positive integer"),
@@ -117,6 +119,30 @@ def test_each_experiment_has_one_algorithm_name(algo, extra, names, tmp_path, mo
   monkeypatch.chdir(tmp_path)
   (tmp_path / "n_step5.json").write_text(json.dumps({"n_step": 5}))
   assert train.job_from_args(build_parser().parse_args(["train", "--algo", algo, *extra])).algos == names
+
+
+@pytest.mark.parametrize("argv,episodes", [
+    (["--family", "insert"], 5000), (["--family", "reacher"], 3000), (["--tasks", "grasp-3"], 5000),
+    (["--tasks", "reacher-2,insert-2"], 5000),               # the largest where families mix
+    (["--family", "insert", "--episodes", "40"], 40), (["--family", "grasp", "--config", "e.json"], 7),
+])
+def test_episodes_default_to_the_tasks_study_budget(argv, episodes, tmp_path, monkeypatch):
+  from bench import train
+  from bench.__main__ import build_parser
+  monkeypatch.chdir(tmp_path)
+  (tmp_path / "e.json").write_text(json.dumps({"episodes": 7}))
+  assert train.job_from_args(build_parser().parse_args(["train", "--algo", "a2c", *argv])).config.episodes == episodes
+
+
+def test_speed_batch_defaults_per_mode():
+  """--batch counts worlds, or with --train episodes per task per update: the physics matrix's
+  sizes would ask the trainer for 131072 episodes per task per update."""
+  from bench import speed
+  from bench.__main__ import build_parser
+  fill = lambda argv: speed._fill_defaults(build_parser().parse_args(["speed", *argv])).batch
+  assert fill([]) == speed.DEFAULT_BATCHES
+  assert fill(["--train"]) == "1"
+  assert fill(["--train", "--batch", "4"]) == "4"
 
 
 def test_one_experiment_named_twice_is_refused_with_the_names_it_became(capsys, tmp_path):

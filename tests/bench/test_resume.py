@@ -79,7 +79,7 @@ def test_sigkill_then_resume_gives_the_same_curves(tmp_path):
   before = {p: p.stat().st_mtime_ns for p in killed.glob("*.json")}
   proc = train(killed, "--checkpoint-dir", str(ckpts), "--resume")
   out = proc.communicate(timeout=600)[0]
-  assert proc.returncode == 0 and "finished already" in out, out
+  assert proc.returncode == 0 and "finished already" in out and "wrote" not in out, out
   assert {p: p.stat().st_mtime_ns for p in killed.glob("*.json")} == before
 
   # A checkpoint beside finished results (a newer run of the same id cut short, or a kill between
