@@ -66,10 +66,22 @@ def expanded_tail(n: int, alpha: float = 0.05) -> float:
   The plain percentile interval is too narrow on few samples (its spread is sqrt((n-1)/n) s/sqrt(n)
   and it uses normal quantiles: about 85% coverage at n = 5, 94% at n = 20); Hesterberg's expanded
   percentile interval (Hesterberg 2015, "What teachers should know about the bootstrap") reads
-  the percentiles at Phi(-sqrt(n/(n-1)) t_{n-1, 0.975}) instead: 0.1% at n = 5, 1.6% at n = 20."""
+  the percentiles at Phi(-sqrt(n/(n-1)) t_{n-1, 0.975}) instead: 0.1% at n = 5, 1.6% at n = 20.
+  It still cannot reach beyond the seeds' range, so at 5 seeds it covered 93% (1000 draws of normal
+  data; 95% at 10 and 20): `resolves` says which levels a seed count settles."""
   if n < 2:
     return alpha / 2
   return float(scipy.stats.norm.cdf(-np.sqrt(n / (n - 1)) * scipy.stats.t.ppf(1 - alpha / 2, n - 1)))
+
+
+def resolves(n: int, alpha: float) -> bool:
+  """Whether n seeds can settle a comparison at level 1 - alpha. A percentile bootstrap never reaches
+  beyond the seeds' range: at n paired seeds its interval lies above 0 whenever all n differences
+  are positive, which chance alone gives with probability 2^-n (the smallest one-sided p of a
+  sign-flip test; unpaired seeds lie above it). So a side read at a tail below 2^-n would err more
+  often than its level says: at 5 seeds 3.1% against 2.5% at 95%, and 3.1% against 0.28% at the
+  99.4% of a 9-part claim. n >= 6 resolves 95%, n >= 9 the 99.4%."""
+  return 2.0 ** -n <= alpha / 2
 
 
 def contrast_ci(terms, seed: int = 0, alpha: float = 0.05) -> tuple[float, float, float]:
@@ -397,8 +409,8 @@ def ranking_tables(rows: list[dict]) -> list[str]:
   """Does the ranking of the paper's algorithms (alpha 0.5) hold across backends? Per task, the
   algorithms ordered by final success on each backend that ran two or more of them with one
   protocol (of several runs, the one with the most seeds), then per pair of backends which pairs
-  of algorithms swap order, and whether a swap is settled (both differences' 95% CIs exclude 0)
-  or within noise."""
+  of algorithms swap order, and whether a swap is settled (both differences' 95% CIs exclude 0,
+  at seed counts that resolve 95%: `resolves`) or within noise."""
   groups = defaultdict(lambda: defaultdict(dict))
   for r in sorted(rows, key=lambda r: -r["seeds"]):
     if r["paper"]:
@@ -419,7 +431,8 @@ def ranking_tables(rows: list[dict]) -> list[str]:
     return []
   return (["| task | episodes (per update) | backend | seeds | ranking by final success [95% CI] |",
            "|---|---|---|---|---|"] + table + ["", "Pairs of algorithms whose order differs between two "
-           "backends (a swap is settled when the difference's 95% CI excludes 0 on both):", ""]
+           "backends (a swap is settled when the difference's 95% CI excludes 0 on both, each of 6 or more "
+           "seeds, the fewest that resolve 95%):", ""]
           + verdicts + [""])
 
 
@@ -433,10 +446,10 @@ def _swaps(by_backend: dict[str, dict[str, dict]]) -> list[str]:
       pairs = [(x, y) for j, x in enumerate(common) for y in common[j + 1:]]
       settled, noisy = [], []
       for x, y in pairs:
-        d1, d2 = (contrast_ci([term(1, by_backend[b][x], "success"), term(-1, by_backend[b][y], "success")])
-                  for b in (b1, b2))
+        terms = [[term(1, by_backend[b][x], "success"), term(-1, by_backend[b][y], "success")] for b in (b1, b2)]
+        d1, d2 = (contrast_ci(ts) for ts in terms)
         if d1[0] * d2[0] < 0:   # opposite orders; a tie on either backend is no swap
-          clear = all(d[1] > 0 or d[2] < 0 for d in (d1, d2))
+          clear = all((d[1] > 0 or d[2] < 0) and resolves(smallest_sample(ts), 0.05) for d, ts in zip((d1, d2), terms))
           (settled if clear else noisy).append(f"{x}/{y} ({d1[0]:+.2f} on {b1}, {d2[0]:+.2f} on {b2})")
       if not settled and not noisy:
         out.append(f"{b1} vs {b2}: the same order of all {len(pairs)} pairs.")

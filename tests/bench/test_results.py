@@ -15,7 +15,7 @@ from bench import checkpoint, leaderboard, results
 from bench.__main__ import main
 
 
-def fake_run(algo, seeds=4, points=20, reduced=False, level=0.5, backend="mjx", config=None, family="reacher",
+def fake_run(algo, seeds=6, points=20, reduced=False, level=0.5, backend="mjx", config=None, family="reacher",
              ret=-30.0):
   rng = np.random.default_rng(zlib.crc32(f"{algo} {backend} {level}".encode()))   # hash() varies per process
   episodes = list(range(5, 5 * points + 1, 5))
@@ -133,9 +133,9 @@ def test_alpha_sweep_and_cross_backend_ranking(tmp_path, capsys):
   assert "| task | alpha 0 | alpha 0.5 |" in sweep and "| reacher-4 |" in sweep
   assert "| reacher-2 | mtac (alpha 0) | mjx |" in board
   ranking = board.split("## Ranking across backends")[1].split("## Speed")[0]
-  assert re.search(r"\| reacher-2 \| 100 \(1\) \| mjx \| 4 \| mtac 0\.\d\d \[.*\] > a2c", ranking)
-  assert re.search(r"\| reacher-2 \| 100 \(1\) \| warp \| 4 \| a2c 0\.\d\d \[.*\] > mtac", ranking)
-  # MT-AC leads on mjx (0.9 vs 0.5) and trails on warp (0.3 vs 0.6), 4 seeds of noise 0.1 each: settled.
+  assert re.search(r"\| reacher-2 \| 100 \(1\) \| mjx \| 6 \| mtac 0\.\d\d \[.*\] > a2c", ranking)
+  assert re.search(r"\| reacher-2 \| 100 \(1\) \| warp \| 6 \| a2c 0\.\d\d \[.*\] > mtac", ranking)
+  # MT-AC leads on mjx (0.9 vs 0.5) and trails on warp (0.3 vs 0.6), 6 seeds of noise 0.1 each: settled.
   assert re.search(r"- reacher-2 \(100 episodes, 1 per update\): mjx vs warp: 1 of 1 pairs swap; "
                    r"settled: a2c/mtac \(-0\.\d\d on mjx, \+0\.\d\d on warp\)", ranking)
   # The report uses the paper's MT-AC (alpha 0.5, 1 episode per update), not the sweep or the
@@ -321,19 +321,36 @@ def test_claim_verdicts_follow_the_confidence_interval_of_each_difference():
   # A difference of differences, as in "MT-AC's lead grows with the link count".
   est, _, _ = leaderboard.contrast_ci([(1, [0.8]), (-1, [0.2]), (-1, [0.5]), (1, [0.4])])
   assert est == pytest.approx(0.5)
-  apart, noisy = [0.9, 0.8, 0.85, 0.9], [0.0, 1.0, 0.0, 1.0]
-  low = [0.1, 0.2, 0.15, 0.1]
+  apart, noisy = [0.9, 0.8, 0.85, 0.9, 0.8, 0.85], [0.0, 1.0, 0.0, 1.0, 0.0, 1.0]
+  low = [0.1, 0.2, 0.15, 0.1, 0.2, 0.15]
   assert reproduction._tested([("x", [(1, apart), (-1, low)], "greater")])[1] == "holds"
   assert reproduction._tested([("x", [(1, low), (-1, apart)], "greater")])[1] == "does not hold"
-  assert reproduction._tested([("x", [(1, noisy), (-1, [0.45] * 4)], "greater")])[1].startswith("not settled")
+  assert reproduction._tested([("x", [(1, noisy), (-1, [0.45] * 6)], "greater")])[1].startswith("not settled")
   # One seed a side: a point, not an interval, and no verdict.
   assert reproduction._tested([("x", [(1, [0.51]), (-1, [0.5])], "greater")])[1].startswith("not settled")
   # "no negative transfer": within the margin or better holds, worse beyond it does not, and a
   # CI that only spans 0 (too few or too noisy seeds) settles nothing.
-  same = [0.5, 0.52, 0.48, 0.5]
-  assert reproduction._tested([("x", [(1, same), (-1, [0.5] * 4)], ("not_worse", 0.05))])[1] == "holds"
+  same = [0.5, 0.52, 0.48, 0.5, 0.51, 0.49]
+  assert reproduction._tested([("x", [(1, same), (-1, [0.5] * 6)], ("not_worse", 0.05))])[1] == "holds"
   assert reproduction._tested([("x", [(1, low), (-1, apart)], ("not_worse", 0.05))])[1] == "does not hold"
-  assert reproduction._tested([("x", [(1, noisy), (-1, [0.5] * 4)], ("not_worse", 0.05))])[1].startswith("not settled")
+  assert reproduction._tested([("x", [(1, noisy), (-1, [0.5] * 6)], ("not_worse", 0.05))])[1].startswith("not settled")
+
+
+def test_a_verdict_needs_seeds_that_can_resolve_its_level():
+  """5 seeds all on one side happen by chance 1 time in 32, more often than 95% allows: the CI lies
+  on one side (a percentile interval cannot reach past the seeds' range) but nothing is settled;
+  6 seeds settle 95%, and a 9-part claim is contradicted at its 99.4% from 9 seeds on."""
+  from bench import reproduction
+  assert [n for n in range(1, 12) if leaderboard.resolves(n, 0.05)][0] == 6
+  assert [n for n in range(1, 12) if leaderboard.resolves(n, 0.05 / 9)][0] == 9
+  five = [0.3, 0.35, 0.4, 0.3, 0.35]
+  measured, verdict = reproduction._tested([("x", [(1, five)], "greater")])
+  assert verdict.startswith("not settled") and "5 seed(s) cannot resolve 95%" in measured, measured
+  up = [("x", [(1, [1.0, 1.1, 0.9, 1.0, 1.1, 0.9, 1.0, 1.1])], "greater")] * 8
+  for n, verdict in ((8, "not settled"), (9, "does not hold")):
+    down = [-0.5, -0.6, -0.4, -0.5, -0.6, -0.4, -0.5, -0.6, -0.4][:n]
+    measured, got = reproduction._tested(up + [("y", [(1, down)], "greater")])
+    assert got.startswith(verdict), (n, measured)
 
 
 def test_a_claim_of_many_parts_is_contradicted_only_at_the_bonferroni_level():
@@ -352,7 +369,7 @@ def test_a_claim_of_many_parts_is_contradicted_only_at_the_bonferroni_level():
 
 
 def test_bootstrap_ci_keeps_its_coverage_at_five_seeds():
-  """The plain percentile bootstrap covers about 85% at 5 seeds; the expanded interval, 95%."""
+  """The plain percentile bootstrap covers about 85% at 5 seeds; the expanded interval, 93 to 95%."""
   rng = np.random.default_rng(0)
   for n in (5, 20):
     hits = [lo <= 0 <= hi for lo, hi in (leaderboard.bootstrap_ci(rng.normal(size=n), seed=t) for t in range(300))]
