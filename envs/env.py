@@ -18,9 +18,10 @@ class LinkArmEnv(Env):
   `done` is 1 on success or when `episode_length` control steps have passed (`info["elapsed"]`
   counts them and restarts at 0 when done); in the latter case `info["truncation"]` is 1 as in
   Brax's EpisodeWrapper, so a trainer can bootstrap through a time limit but not through a success.
-  `metrics` holds `success`, `distance` and `nonfinite` (1 when the physics state holds a NaN or
-  Inf, or a value beyond MuJoCo's mjMAXVAL, 1e10, where MuJoCo C declares it diverged: so every
-  backend flags a divergence alike).
+  `metrics` holds `success`, `distance` and `nonfinite` (1 when the action holds a NaN or Inf, or
+  the physics state a NaN, an Inf or a value beyond MuJoCo's mjMAXVAL, 1e10, where MuJoCo C
+  declares it diverged: so every backend flags a divergence alike; the action is checked apart
+  because Warp clamps a NaN control to the end of its range, fmin/fmax, and steps on finitely).
 
   With `time_limit=False`, `done` is the success alone and the time limit is left to Brax's
   EpisodeWrapper (`brax.envs.wrappers.training.wrap(env, episode_length=...)`), which reads an
@@ -55,7 +56,7 @@ class LinkArmEnv(Env):
   def step(self, state: State, action: jax.Array) -> State:
     pipeline_state = self.physics.step(state.pipeline_state, checked_action(self.task, action))
     qpos, qvel = self.physics.qpos(pipeline_state), self.physics.qvel(pipeline_state)
-    return advance(self.task, state, pipeline_state, qpos, qvel, self.time_limit)
+    return advance(self.task, state, pipeline_state, qpos, qvel, self.time_limit, finite(action))
 
 
 # What an env does around its physics, one function each, shared by LinkArmEnv and
@@ -79,14 +80,20 @@ def checked_action(task: TaskSpec, action) -> jax.Array:
   return jnp.clip(action, -1.0, 1.0)
 
 
+def finite(action) -> jax.Array:
+  """Whether every entry of the action a step was given is finite (flagged in `nonfinite`)."""
+  return jnp.isfinite(jnp.asarray(action)).all()
+
+
 def advance(task: TaskSpec, state: State, pipeline_state, qpos: jax.Array, qvel: jax.Array,
-            time_limit: bool = True) -> State:
+            time_limit: bool = True, action_finite: jax.Array | bool = True) -> State:
   """The State after one control step whose physics ended at (qpos, qvel); without `time_limit`
   only a success ends the episode."""
   reward, success, distance = task.reward(qpos, qvel)
   elapsed = state.info["elapsed"] + 1
   out_of_time = (elapsed >= task.episode_length) & time_limit
-  nonfinite = ~((jnp.abs(qpos) <= mujoco.mjMAXVAL).all() & (jnp.abs(qvel) <= mujoco.mjMAXVAL).all())
+  nonfinite = ~((jnp.abs(qpos) <= mujoco.mjMAXVAL).all() & (jnp.abs(qvel) <= mujoco.mjMAXVAL).all()
+                & action_finite)
   done = success | out_of_time
   # Restart the count at an episode's end, as Brax's EpisodeWrapper does with its own: its
   # AutoResetWrapper restores pipeline_state and obs but leaves info as it is.

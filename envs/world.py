@@ -33,7 +33,7 @@ from brax.envs.base import State
 
 from envs import backends
 from envs.arm import FRAME_SKIP
-from envs.env import advance, checked_action, start
+from envs.env import advance, checked_action, finite, start
 from envs.task import TaskSpec
 
 SPACING = 2.0   # m in z between two tasks' frames
@@ -69,6 +69,14 @@ def _own_bits(task: TaskSpec, i: int, n: int, bits: int) -> int:
   return bits << (width * i)
 
 
+# Every <option> a task's physics depends on: a shared world has one <option>, the first task's.
+OPTION_FIELDS = ("timestep", "integrator", "gravity", "wind", "magnetic", "density", "viscosity", "solver",
+                 "iterations", "tolerance", "ls_iterations", "ls_tolerance", "noslip_iterations",
+                 "noslip_tolerance", "ccd_iterations", "ccd_tolerance", "cone", "impratio", "jacobian",
+                 "disableflags", "enableflags", "disableactuator", "o_margin", "o_solref", "o_solimp",
+                 "o_friction")
+
+
 def _slices(model: mujoco.MjModel, tasks) -> list[tuple[slice, slice]]:
   """Per task, its (qpos, ctrl) slices of the joint model; qvel is qpos's (hinges and slides)."""
   if model.nq != model.nv:
@@ -83,7 +91,7 @@ def _slices(model: mujoco.MjModel, tasks) -> list[tuple[slice, slice]]:
     if list(q) != list(range(q[0], q[0] + own.nq)) or act != list(range(act[0], act[0] + own.nu)):
       raise ValueError(f"{task.name}: its joints or actuators are not contiguous in the shared world")
     out.append((slice(int(q[0]), int(q[0]) + own.nq), slice(act[0], act[0] + own.nu)))
-    for field in ("timestep", "integrator", "gravity", "solver", "iterations", "tolerance", "cone"):
+    for field in OPTION_FIELDS:
       if not np.array_equal(getattr(model.opt, field), getattr(own.opt, field)):
         raise ValueError(f"{task.name}: its <option> {field} differs from the shared world's (the first task's)")
   # reset and step concatenate the tasks' qpos and ctrl in task order: the slices must tile them so.
@@ -126,6 +134,6 @@ class SharedWorld:
     """One control step of every task: `actions` holds one action per task."""
     ctrl = jnp.concatenate([checked_action(t, a) for t, a in zip(self.tasks, actions, strict=True)])
     joint = self.physics.step(joint, ctrl)
-    return joint, tuple(advance(t, s, (), q, v)
-                        for t, s, (q, v) in zip(self.tasks, states, self._split(joint), strict=True))
+    return joint, tuple(advance(t, s, (), q, v, action_finite=finite(a))
+                        for t, s, a, (q, v) in zip(self.tasks, states, actions, self._split(joint), strict=True))
 

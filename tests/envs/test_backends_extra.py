@@ -114,6 +114,27 @@ def test_warp_single_world_jit(backend):
 
 
 @pytest.mark.parametrize("backend", [pytest.param(b, marks=needs(b)) for b in ("warp", "mjx-warp")])
+def test_warp_flags_a_nan_action_that_its_clamp_would_hide(backend):
+  """mujoco_warp clamps a NaN control to the range's end (fmin/fmax) and steps on finitely: the
+  env flags the action itself (envs/env.py, `finite`)."""
+  env = envs.make("reacher-2", backend=backend)
+  state = env.reset(jax.random.key(0))
+  after = jax.jit(env.step)(state, jnp.array([np.nan, 0.0]))
+  assert np.isfinite(np.asarray(env.physics.qpos(after.pipeline_state))).all()
+  assert float(after.metrics["nonfinite"]) == 1.0
+
+
+@needs("warp")
+def test_a_nan_action_in_a_shared_warp_world_flags_its_own_task():
+  """In one world a NaN control stays a clamped, finite one on Warp: only the task whose action
+  it was is flagged (on MuJoCo C and MJX the whole world's state goes NaN, every task flagged)."""
+  world = envs.make_world(envs.family_tasks("reacher"), backend="warp")
+  joint, states = world.reset(tuple(jax.random.split(jax.random.key(0), 3)))
+  _, after = jax.jit(world.step)(joint, states, (jnp.zeros(2), jnp.array([0.0, np.nan, 0.0]), jnp.zeros(4)))
+  assert [float(s.metrics["nonfinite"]) for s in after] == [0.0, 1.0, 0.0]
+
+
+@pytest.mark.parametrize("backend", [pytest.param(b, marks=needs(b)) for b in ("warp", "mjx-warp")])
 def test_warp_buffer_overflow_is_nan(backend, monkeypatch):
   """With a contact buffer made too small on purpose, worlds go NaN (not silently contact-free);
   with the derived bound, the same steps stay finite."""

@@ -153,3 +153,17 @@ def test_a_diverged_state_is_flagged_on_a_backend_that_keeps_it_finite():
   after = jax.jit(env.step)(blown, jnp.zeros(2))
   assert np.isfinite(np.asarray(env.physics.qvel(after.pipeline_state))).all()
   assert float(after.metrics["nonfinite"]) == 1.0
+
+
+@pytest.mark.parametrize("backend", ["mujoco", "mjx"])
+@pytest.mark.parametrize("bad", [np.nan, np.inf])
+def test_a_non_finite_action_is_flagged_on_every_backend(backend, bad):
+  """Warp clamps a NaN control to -1 and steps on finitely (fmin/fmax), MuJoCo C and MJX do not:
+  the env flags the action itself, so a NaN policy is caught alike everywhere (the warp case runs
+  in tests/envs/test_backends_extra.py where warp is installed)."""
+  env = envs.make("reacher-2", backend=backend)
+  state = env.reset(jax.random.key(0))
+  step = jax.jit(env.step)
+  assert float(step(state, jnp.array([0.5, -0.5])).metrics["nonfinite"]) == 0.0
+  assert float(step(state, jnp.array([bad, 0.0])).metrics["nonfinite"]) == 1.0
+
