@@ -191,10 +191,9 @@ class Trainer:
   def _record(self, carry, action, nxt):
     """The carry after a step to `nxt`, and what the batch keeps of it."""
     state, alive = carry
-    # Non-finite physics, or a non-finite action (MuJoCo C would quietly reset on it).
-    nonfinite = jnp.maximum(nxt.metrics["nonfinite"], (~jnp.isfinite(action).all(-1)).astype(jnp.float32))
+    # The env flags non-finite physics and a non-finite action alike, on every backend.
     out = (state.obs, action, nxt.reward, nxt.done * (1 - nxt.info["truncation"]), alive,
-           nxt.metrics["success"], nonfinite)
+           nxt.metrics["success"], nxt.metrics["nonfinite"])
     return (nxt, alive * (1 - nxt.done)), out
 
   def _step(self, params, i: int, carry, key):
