@@ -138,7 +138,10 @@ def seed_ids(run: dict, seeds) -> tuple | None:
   None (resampled on its own) for a run that does not record its code (`code`): those were made
   before 2026-12-15 17:54 (commit 6ec71e4), when each algorithm of a program still drew its own
   random numbers, so their seeds are not paired with another run's. Every committed run that
-  records its code is of that commit or later (checked by hand: the earliest is bd5c2bde, 20:11)."""
+  records its code is of that commit or later (checked by hand) but the Grasp runs bd5c2bde (made at
+  78caf5c and 356e0a9, before it), which are of Grasp revision 2 and left out. Were such a run
+  scored, pairing its seeds would still be sound: seeds drawn apart are independent, and resampling
+  independent scores together keeps their (zero) correlation; it only gains no precision."""
   if "code" not in run:
     return None
   tasks, num_envs = tuple(run["tasks"]), run["config"].get("num_envs", 1)
