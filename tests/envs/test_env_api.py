@@ -167,3 +167,19 @@ def test_a_non_finite_action_is_flagged_on_every_backend(backend, bad):
   assert float(step(state, jnp.array([0.5, -0.5])).metrics["nonfinite"]) == 0.0
   assert float(step(state, jnp.array([bad, 0.0])).metrics["nonfinite"]) == 1.0
 
+
+
+def test_a_success_ends_the_episode_as_a_termination_even_on_its_last_step():
+  """env.step at a pose 5 mm from the target: done 1, truncation 0 (no bootstrap through it),
+  reward 1 - k d from the state after the step; the same on the step the time limit falls on."""
+  env = envs.make("reacher-2", backend="mujoco", episode_length=5)
+  a = float(np.arccos(0.385 / 0.4))      # tip at (0.385, 0), the target at (0.38, 0)
+  state = env.reset(jax.random.key(0))
+  near = state.replace(pipeline_state=env.physics.init(jnp.array([-a, 2 * a]), jnp.zeros(2)))
+  for elapsed in (0, 4):                 # an early step, and the time limit's step
+    after = env.step(near.replace(info={**near.info, "elapsed": jnp.asarray(elapsed, jnp.int32)}), jnp.zeros(2))
+    qpos, qvel = env.physics.qpos(after.pipeline_state), env.physics.qvel(after.pipeline_state)
+    reward, success, distance = env.task.reward(qpos, qvel)
+    assert bool(success) and float(after.metrics["success"]) == 1.0 and float(after.done) == 1.0
+    assert float(after.info["truncation"]) == 0.0 and int(after.info["elapsed"]) == 0
+    np.testing.assert_allclose(after.reward, 1.0 - env.task.reward_scale * distance, rtol=1e-6)
