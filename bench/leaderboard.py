@@ -68,7 +68,7 @@ def expanded_tail(n: int, alpha: float = 0.05) -> float:
   percentile interval (Hesterberg 2015, "What teachers should know about the bootstrap") reads
   the percentiles at Phi(-sqrt(n/(n-1)) t_{n-1, 0.975}) instead: 0.1% at n = 5, 1.6% at n = 20.
   It still cannot reach beyond the seeds' range, so at 5 seeds it covered 93% (1000 draws of normal
-  data; 95% at 10 and 20): `resolves` says which levels a seed count settles."""
+  data; 96% at 10, 95% at 20): `resolves` says which levels a seed count settles."""
   if n < 2:
     return alpha / 2
   return float(scipy.stats.norm.cdf(-np.sqrt(n / (n - 1)) * scipy.stats.t.ppf(1 - alpha / 2, n - 1)))
