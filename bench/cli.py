@@ -24,22 +24,21 @@ def refuse_repeats(items, what: str) -> None:
     raise UsageError(f"{what}(s) {', '.join(map(str, repeated))} listed more than once")
 
 
-def positive_int(text: str) -> int:
+def _int_in(text: str, ok, expected: str) -> int:
+  """An integer argument that `ok` accepts; argparse's message names what was `expected`."""
   try:
     value = int(text)
   except ValueError:
-    raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from None
-  if value <= 0:
-    raise argparse.ArgumentTypeError(f"must be a positive integer, got {value}")
+    raise argparse.ArgumentTypeError(f"expected {expected}, got {text!r}") from None
+  if not ok(value):
+    raise argparse.ArgumentTypeError(f"must be {expected}, got {value}")
   return value
+
+
+def positive_int(text: str) -> int:
+  return _int_in(text, lambda v: v > 0, "a positive integer")
 
 
 def seed_int(text: str) -> int:
   """A job's --seed: jax.random.key takes an unsigned 32-bit seed here."""
-  try:
-    value = int(text)
-  except ValueError:
-    raise argparse.ArgumentTypeError(f"expected an integer in [0, 2**32), got {text!r}") from None
-  if not 0 <= value < 2**32:
-    raise argparse.ArgumentTypeError(f"must be an integer in [0, 2**32), got {value}")
-  return value
+  return _int_in(text, lambda v: 0 <= v < 2**32, "an integer in [0, 2**32)")

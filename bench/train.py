@@ -377,11 +377,12 @@ def job_from_args(args, reduced: bool = False, **defaults) -> Job:
   if not given:
     raise UsageError(f"--algo: name at least one of {', '.join(algos.ALGOS)}")
   tasks = _job_tasks(args)
-  lengths = [envs.parse_task(t).episode_length for t in tasks]
+  specs = [envs.parse_task(t) for t in tasks]
+  lengths = [spec.episode_length for spec in specs]
   if args.share_world and len(set(lengths)) == len(lengths):
     raise UsageError(f"--share-world: no two of {', '.join(tasks)} have one episode length, so no world is "
                      "shared; leave it out, or train a family (--family)")
-  budget = max(envs.parse_task(t).study_episodes for t in tasks)   # --episodes's default
+  budget = max(spec.study_episodes for spec in specs)   # --episodes's default
   config, own = config_from_args(args, **{"episodes": budget, **defaults})
   try:
     names = algorithm_names(given, own, config)

@@ -58,8 +58,6 @@ def test_advantage_is_target_minus_value():
   np.testing.assert_allclose(adv, y - v[:2])
 
 
-
-
 def test_a_success_on_the_last_step_bootstraps_nothing():
   """The episode's last transition reaches the goal: terminal, so V(s_T) is never read, even by
   windows that would otherwise run past T (n > T)."""

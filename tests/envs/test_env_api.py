@@ -168,7 +168,6 @@ def test_a_non_finite_action_is_flagged_on_every_backend(backend, bad):
   assert float(step(state, jnp.array([bad, 0.0])).metrics["nonfinite"]) == 1.0
 
 
-
 def test_a_success_ends_the_episode_as_a_termination_even_on_its_last_step():
   """env.step at a pose 5 mm from the target: done 1, truncation 0 (no bootstrap through it),
   reward 1 - k d from the state after the step; the same on the step the time limit falls on."""
