@@ -474,8 +474,44 @@ OVERHEAD_BATCH = 16384
 WARP_TARGET = ("warp", "reacher-2", 131072, 1e8)   # backend, task, batch, env steps/s
 
 
-def speed_targets(physics) -> list[str]:
-  """One line per target: met or not, on which points, from the measured rows (full runs only)."""
+OVERHEAD_BATCHES = (16384, 131072)   # the default sweep's batches at or above OVERHEAD_BATCH
+
+
+def target_gaps(recorded) -> list[str]:
+  """Per device with points at B >= OVERHEAD_BATCH (the GPU matrix), the points of each backend
+  there that the env/raw target could not be checked on: not measured, failed or NaN/Inf (the
+  tasks a backend cannot express excepted), so that "met on all N points" says what N leaves out."""
+  out = []
+  rows = [(d, r) for d, r in recorded if not d.get("reduced") and r["backend"] != "mujoco.rollout"]
+  for device in sorted({d["device"] for d, r in rows if r["batch"] >= OVERHEAD_BATCH}):
+    cell = {(r["backend"], r["task"], r["batch"]): r for d, r in rows if d["device"] == device}
+    for backend in sorted({b for b, _, _ in cell}):
+      gaps = defaultdict(list)
+      for task in envs.TASKS:
+        for batch in OVERHEAD_BATCHES:
+          r = cell.get((backend, task, batch))
+          why = ("not measured" if r is None else None if "unsupported" in r else "failed" if "failed" in r
+                 else "NaN/Inf" if not r["valid"] else None)
+          if why:
+            gaps[why].append((task, batch))
+      if gaps:
+        out.append(f"  - {backend} on {device}: " + "; ".join(
+            f"{why} at {_task_batches(points)}" for why, points in sorted(gaps.items())) + ".")
+  return ([f"- Not checked: the points at B >= {OVERHEAD_BATCH} with no valid measurement (gaps in the matrix):"]
+          + out) if out else []
+
+
+def _task_batches(points) -> str:
+  """`[(task, batch)]` as "reacher-2 (16384, 131072), grasp-3 (131072)"."""
+  by_task = defaultdict(list)
+  for task, batch in points:
+    by_task[task].append(batch)
+  return ", ".join(f"{t} ({', '.join(map(str, b))})" for t, b in by_task.items())
+
+
+def speed_targets(physics, recorded=()) -> list[str]:
+  """One line per target: met or not, on which points, from the measured rows (full runs only),
+  then the points of the GPU matrix it could not be checked on (`target_gaps`)."""
   rows = [(d, r) for d, r in physics if not d.get("reduced") and r.get("valid") and "env_over_raw_cost" in r]
   big = [(d, r) for d, r in rows if r["batch"] >= OVERHEAD_BATCH]
   out = []
@@ -486,13 +522,14 @@ def speed_targets(physics) -> list[str]:
                + (f"met on all {len(big)} points." if not over else
                   f"missed on {len(over)} of {len(big)} points: {'; '.join(over)}."))
   backend, task, batch, goal = WARP_TARGET
-  hits = [(d, r) for d, r in rows if (r["backend"], r["task"], r["batch"]) == (backend, task, batch)]
+  hits = [(d, r) for d, r in physics if not d.get("reduced") and (r["backend"], r["task"], r["batch"]) == (backend, task, batch)]
   for d, r in hits:
     out.append(f"- `{backend}` at least {goal:.0e} env steps/s on {task} at B = {batch}: "
-               f"{r['env_steps_per_s']:.3g} on {d['device']}, {'met' if r['env_steps_per_s'] >= goal else 'not met'}.")
+               + (f"{r['env_steps_per_s']:.3g} on {d['device']}, {'met' if r['env_steps_per_s'] >= goal else 'not met'}."
+                  if r.get("valid") else f"NaN/Inf on {d['device']}, not a valid result."))
   if not hits:
     out.append(f"- `{backend}` at least {goal:.0e} env steps/s on {task} at B = {batch}: not measured.")
-  return ["### Targets", ""] + out + [""]
+  return ["### Targets", ""] + out + target_gaps(recorded) + [""]
 
 
 def speed_matrix(physics) -> list[str]:
@@ -551,7 +588,7 @@ def speed_tables(docs: list[dict]) -> list[str]:
   recorded = [(d, r) for d in docs if d.get("mode") == "physics" for r in d["rows"]]
   physics = [(d, r) for d, r in recorded if "raw_steps_per_s" in r]
   train = [(d, r) for d in docs if d.get("mode") == "train" for r in d["rows"]]
-  out = (speed_targets(physics) if physics else []) + speed_matrix(recorded)
+  out = (speed_targets(physics, recorded) if physics else []) + speed_matrix(recorded)
   if physics:
     out += ["### Physics and env steps/s", "",
             "One step = one 20 ms control step of one world. raw: the backend's own step; env: the "

@@ -191,9 +191,11 @@ def speed(docs: list[dict], out: Path) -> list[Path]:
     if d.get("mode") != "physics" or d.get("reduced"):   # --quick points are not the matrix
       continue
     for r in d["rows"]:
-      if "env_steps_per_s" in r:
+      # mujoco.rollout has no env: its (raw) control steps/s are the CPU baseline on that machine.
+      per_s = r.get("env_steps_per_s", r["raw_steps_per_s"] if r["backend"] == "mujoco.rollout" else None)
+      if per_s is not None:
         series[(r["task"].rsplit("-", 1)[0], d["device"], r["backend"], r["task"])].append(
-            (r["batch"], r["env_steps_per_s"], r["valid"]))
+            (r["batch"], per_s, r["valid"], r.get("threads")))
   paths = []
   for family in sorted({k[0] for k in series}):
     # One panel per device: a card's and a CPU's speeds differ by orders of magnitude.
@@ -210,15 +212,22 @@ def speed(docs: list[dict], out: Path) -> list[Path]:
         if (fam, dev) != (family, device):
           continue
         pts = sorted(pts)
-        b, s, _ = zip(*pts)
         line, marker = style.get(task.rsplit("-", 1)[1], ("-", "o"))
-        ax.loglog(b, s, linestyle=line, marker=marker, color=colour[backend], label=f"{backend} {task}")
-        bad = [(x, y) for x, y, v in pts if not v]
+        if backend == "mujoco.rollout":
+          ax.loglog(*zip(*[(x, y) for x, y, *_ in pts]), linestyle="none", marker=marker, markersize=9,
+                    markerfacecolor="none", color="k", label=f"MuJoCo C ({pts[0][3]} threads) {task}")
+        else:   # a NaN/Inf point is no speed: the line joins the valid points only
+          good = [(x, y) for x, y, v, _ in pts if v]
+          if good:
+            ax.loglog(*zip(*good), linestyle=line, marker=marker, color=colour[backend], label=f"{backend} {task}")
+        bad = [(x, y) for x, y, v, _ in pts if not v]
         if bad:
           ax.scatter(*zip(*bad), marker="x", s=80, color="k", zorder=5)
+      ax.set_xscale("log")
+      ax.set_yscale("log")
       ax.set_xlabel("batch (worlds)")
       ax.set_ylabel("env steps/s (20 ms control steps)")
-      ax.set_title(f"{family} on {device} (x: NaN/Inf, not valid)")
+      ax.set_title(f"{family} on {device} (open black: MuJoCo C baseline; x: NaN/Inf, not valid)", fontsize=9)
       ax.grid(alpha=0.3, which="both")
       ax.legend(fontsize=7)
     paths.append(_save(fig, out / f"speed_{family}.png"))

@@ -4,12 +4,15 @@ Counting: one step is one control step of one world (FRAME_SKIP = 2 physics step
 - raw: the backend's own `step`, vmapped over the batch and scanned `--steps` times in one jit.
 - env: the full env step (observation, reward, success, episode limit) with Brax's auto-reset,
   the same way.
-- mujoco.rollout: MuJoCo C over all host cores on the same model, the CPU baseline.
+- mujoco.rollout: MuJoCo C over every core this process may use, on the same model, the CPU
+  baseline, at one batch per task: min(largest --batch, ROLLOUT_MAX_BATCH).
 - --train: env-steps/s of a whole training update (rollout + losses + Adam) per algorithm,
   counting every simulated world-step (all of the batch runs to the episode's step limit).
 Compile time (XLA compile + a first, warm-up call) is measured apart from run time (a second call). A point
-whose state goes NaN/Inf is marked "nonfinite" and its speed is not a valid result; a task that a
-backend cannot express is recorded as "unsupported", with the reason.
+whose state goes NaN/Inf (or beyond mjMAXVAL) is marked "nonfinite" and its speed is not a valid
+result; a task that a backend cannot express is recorded as "unsupported", with the reason; a point
+whose backend raised, or whose process died while measuring it, as "failed" (--resume measures it
+again; it measures only what the files lack, the baseline's included, at the same --steps).
 """
 
 from __future__ import annotations
@@ -34,6 +37,7 @@ from bench import results
 from bench.cli import UsageError, parse_list, positive_int, refuse_repeats
 
 DEFAULT_BATCHES = "1,64,1024,16384,131072"
+ROLLOUT_MAX_BATCH = 4096   # mujoco.rollout's batch: the largest --batch up to this
 
 
 def _timed(fn, *args):
@@ -81,8 +85,10 @@ def measure_physics(task: str, backend: str, batch: int, steps: int) -> dict:
     c_env, t_env, (env_bad, _) = _timed(full, keys, ctrl)
   finally:   # a matrix of 45 points per process: Warp's Data at B = 131072 is gigabytes
     envs.release(env)
-  # A world counts once, bad in the raw run (which never resets) or at any step of the env's.
-  raw_bad = ~np.isfinite(np.asarray(q)).all(-1) | ~np.isfinite(np.asarray(v)).all(-1)
+  # A world counts once, bad in the raw run (which never resets) or at any step of the env's; the
+  # raw run's test is the env's (envs/env.py: NaN, Inf or beyond mjMAXVAL), so that a world blown
+  # up but finite is caught in both.
+  raw_bad = ~(within_maxval(q) & within_maxval(v))
   nonfinite = int((raw_bad | np.asarray(env_bad)).sum())
   n = batch * steps
   return {"task": task, "backend": backend, "batch": batch, "steps": steps,
@@ -92,17 +98,22 @@ def measure_physics(task: str, backend: str, batch: int, steps: int) -> dict:
           "nonfinite_worlds": nonfinite, "valid": nonfinite == 0}
 
 
+def within_maxval(x) -> np.ndarray:
+  """Per world (last axis reduced): every value finite and within MuJoCo's mjMAXVAL."""
+  return (np.abs(np.asarray(x)) <= mujoco.mjMAXVAL).all(-1)
+
+
 def measure_point(task: str, backend: str, batch: int, steps: int) -> dict:
   """`measure_physics`, or a row saying why a cell is empty: "unsupported" for a task the backend
-  cannot express, "failed" for a backend that raised at run time (a Warp graph capture, a CUDA
-  error). A failed point does not stop the matrix, and `--resume` measures it again."""
+  cannot express, "failed" for a backend that raised (a Warp graph capture, a CUDA error). A
+  failed point does not stop the matrix, and `--resume` measures it again."""
   try:
     return measure_physics(task, backend, batch, steps)
   except envs.backends.UnsupportedTask as e:
-    return {"task": task, "backend": backend, "batch": batch, "unsupported": str(e), "valid": False}
-  except RuntimeError as e:   # jax.errors.JaxRuntimeError is one
+    return {"task": task, "backend": backend, "batch": batch, "steps": steps, "unsupported": str(e), "valid": False}
+  except Exception as e:   # jax.errors.JaxRuntimeError, Warp's errors, a bad model: the matrix goes on
     traceback.print_exc()
-    return {"task": task, "backend": backend, "batch": batch, "valid": False,
+    return {"task": task, "backend": backend, "batch": batch, "steps": steps, "valid": False,
             "failed": results.failure_text(e)}
 
 
@@ -110,22 +121,41 @@ def physics_matrix(backend: str, tasks, batches, steps: int, path: Path | None, 
   """`measure_point` for every task and batch of one backend, a progress line each. With a path,
   every point is merged into that file as soon as it is measured (atomically: a run cut short keeps
   what it measured) and the file is marked complete at the end; with `resume`, the points the file
-  already holds from this device and these versions are skipped (failed ones are measured again)."""
-  measured = {_POINT["physics"](r) for r in results.mergeable_rows(path, "speed", results.provenance())
-              if "failed" not in r} if path and resume else set()
+  already holds from this device, these versions and this `steps` are skipped (failed ones are
+  measured again)."""
+  measured = _measured(path, steps) if path and resume else set()
   rows = []
   for task in tasks:
     for b in batches:
       if _POINT["physics"]({"task": task, "batch": b}) in measured:
         print(f"{backend:>16} {task:<10} B={b:<7} measured already (--resume)", flush=True)
         continue
+      if path:   # in the file until the point's own row replaces it: a process that dies here says so
+        write_merged(path, rows + [{"task": task, "backend": backend, "batch": b, "steps": steps, "valid": False,
+                                    "failed": ENDED_DURING_POINT}], complete=False)
       rows.append(row := measure_point(task, backend, b, steps))
-      if path and "unsupported" not in row:
+      if path:
         write_merged(path, rows, complete=False)
       print_point(row)
   if path:
     print(f"wrote {write_merged(path, rows, complete=True)}" if rows else f"{backend}: nothing measured")
   return rows
+
+
+ENDED_DURING_POINT = "the process ended while measuring this point (a crash, or a time limit)"
+
+
+def _measured(path: Path, steps: int | None = None, done=lambda r: "failed" not in r) -> set:
+  """The points (_POINT keys) a speed file at `path` already holds from this device and these
+  versions, with `done(row)` and, where given, the same `steps` per point: what `--resume` skips."""
+  mode = "train" if path.name.startswith("train_") else "physics"
+  return {_POINT[mode](r) for r in results.mergeable_rows(path, "speed", results.provenance())
+          if done(r) and (steps is None or r.get("steps", steps) == steps)}
+
+
+def _invalid_flag(row: dict) -> str:
+  """What a progress line adds for a point whose state diverged: nothing for a valid one."""
+  return "" if row["valid"] else f"  NONFINITE in {row.get('nonfinite_worlds', 'some')} worlds: not a valid result"
 
 
 def print_point(row: dict) -> None:
@@ -135,17 +165,32 @@ def print_point(row: dict) -> None:
     if why in row:
       print(f"{head} {why}: {row[why][:90]}", flush=True)
       return
-  flag = "" if row["valid"] else f"  NONFINITE in {row['nonfinite_worlds']} worlds: not a valid result"
+  flag = _invalid_flag(row)
   print(f"{head} raw {row['raw_steps_per_s']:.3g}/s  env {row['env_steps_per_s']:.3g}/s  env/raw cost "
         f"{row['env_over_raw_cost']:.2f}  compile {row['compile_s']['raw']:.1f}+{row['compile_s']['env']:.1f} s"
         f"{flag}", flush=True)
 
 
+def host_cores() -> int:
+  """The cores this process may run on (a container or taskset can allow fewer than the host has)."""
+  return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
+
+
+def stopped_worlds(model: mujoco.MjModel, states: np.ndarray, physics_steps: int) -> np.ndarray:
+  """Per world of a mujoco.rollout of mjSTATE_FULLPHYSICS states: whether it diverged. rollout
+  stops stepping a world at a MuJoCo warning (a diverging state) and clears the warnings before
+  each world, so they say nothing afterwards, and the states stay finite: such a world's clock (the
+  state's first field, mjSTATE_TIME) stops short of the end."""
+  end = physics_steps * model.opt.timestep
+  return ~np.isclose(states[:, -1, 0], end) | ~np.isfinite(states).all(axis=(1, 2))
+
+
 def measure_rollout(task: str, batch: int, steps: int) -> dict:
-  """MuJoCo C through mujoco.rollout on every host core: control steps/s."""
+  """MuJoCo C through mujoco.rollout on every core this process may use: control steps/s. One
+  thread pool for a warm-up call and the timed call, as for the JAX points."""
   spec = envs.parse_task(task)
   model = mujoco.MjModel.from_xml_string(spec.mjcf())
-  threads = os.cpu_count() or 1
+  threads = host_cores()
   datas = [mujoco.MjData(model) for _ in range(threads)]
   kind = mujoco.mjtState.mjSTATE_FULLPHYSICS
   state0 = np.zeros((batch, mujoco.mj_stateSize(model, kind)))
@@ -155,15 +200,15 @@ def measure_rollout(task: str, batch: int, steps: int) -> dict:
     mujoco.mj_getState(model, datas[0], state0[i], kind)
   control = np.random.default_rng(0).uniform(-1, 1, (batch, 1, model.nu))
   control = np.repeat(control, steps * FRAME_SKIP, axis=1)
-  t0 = time.perf_counter()
-  states, _ = mj_rollout.rollout(model, datas, state0, control)
-  seconds = time.perf_counter() - t0
-  # MuJoCo C resets a diverging world itself (finite states, a warning), so its warnings say too.
-  unstable = (mujoco.mjtWarning.mjWARN_BADQPOS, mujoco.mjtWarning.mjWARN_BADQVEL, mujoco.mjtWarning.mjWARN_BADQACC)
-  warned = any(d.warning[w].number > 0 for d in datas for w in unstable)
+  with mj_rollout.Rollout(nthread=threads) as pool:
+    pool.rollout(model, datas, state0[:threads], control[:threads])
+    t0 = time.perf_counter()
+    states, _ = pool.rollout(model, datas, state0, control)
+    seconds = time.perf_counter() - t0
+  stopped = stopped_worlds(model, states, steps * FRAME_SKIP)
   return {"task": task, "backend": "mujoco.rollout", "batch": batch, "steps": steps,
           "threads": threads, "raw_steps_per_s": batch * steps / seconds,
-          "valid": bool(np.isfinite(states).all()) and not warned}
+          "nonfinite_worlds": int(stopped.sum()), "valid": not stopped.any()}
 
 
 def measure_training(family: str, backend: str, num_envs: int, updates: int, algo_names,
@@ -275,31 +320,36 @@ def main(args: argparse.Namespace) -> None:
     programs = ["+".join(algo_names)] if args.together else algo_names   # the rows' "algo"
     for backend in backends:
       path, rows = out / f"train_{backend}.json", []
-      measured = {_POINT["train"](r) for r in results.mergeable_rows(path, "speed", results.provenance())
-                  } if args.resume else set()
+      measured = _measured(path) if args.resume else set()
       for family in families:
         for b in batches:
           for fuse in fuse_choices:
             points = [_POINT["train"]({"family": family, "algo": a, "num_envs": b, "seeds": args.seeds, **FUSE[fuse]})
                       for a in programs]
-            if all(point in measured for point in points):
+            todo = [a for a, point in zip(programs, points) if point not in measured]
+            if not todo:
               print(f"train {family:<8} {backend:<12} E={b:<7} seeds={args.seeds:<4} fuse-tasks={fuse}: "
                     "measured already (--resume)", flush=True)
               continue
-            rows += measure_training(family, backend, b, args.updates, algo_names, args.seeds, args.together, **FUSE[fuse])
+            rows += measure_training(family, backend, b, args.updates, algo_names if args.together else todo,
+                                     args.seeds, args.together, **FUSE[fuse])
             write_merged(path, rows, complete=False, mode="train")   # a call cut short keeps what it measured
       print(f"wrote {write_merged(path, rows, complete=True, mode='train')}" if rows else f"{backend}: nothing measured")
     return
   for backend in backends:
     physics_matrix(backend, tasks, batches, args.steps, out / f"{backend}.json", args.resume)
-  if not args.no_rollout:   # the MuJoCo C baseline: once per call, in its own file
-    rows = []
+  if not args.no_rollout:   # the MuJoCo C baseline, in its own file, at one batch per task
+    path, rows, b = out / "mujoco.rollout.json", [], min(max(batches), ROLLOUT_MAX_BATCH)
+    measured = _measured(path, args.steps) if args.resume else set()
     for task in tasks:
-      b = min(max(batches), 4096)
-      rows.append(measure_rollout(task, b, args.steps))
-      print(f"{'mujoco.rollout':>16} {task:<10} B={b:<7} raw {rows[-1]['raw_steps_per_s']:.3g}/s on "
-            f"{rows[-1]['threads']} threads", flush=True)
-    print(f"wrote {write_merged(out / 'mujoco.rollout.json', rows, complete=True)}")
+      if _POINT["physics"]({"task": task, "batch": b}) in measured:
+        print(f"{'mujoco.rollout':>16} {task:<10} B={b:<7} measured already (--resume)", flush=True)
+        continue
+      rows.append(row := measure_rollout(task, b, args.steps))
+      print(f"{'mujoco.rollout':>16} {task:<10} B={b:<7} raw {row['raw_steps_per_s']:.3g}/s on {row['threads']} "
+            f"threads{_invalid_flag(row)}", flush=True)
+    if rows:
+      print(f"wrote {write_merged(path, rows, complete=True)}")
   _summary(out)
 
 
@@ -316,10 +366,22 @@ def write_merged(path: Path, rows: list[dict], complete: bool, mode: str = "phys
 
 
 def _summary(out: Path) -> None:
-  print("\nsummary (env steps/s, control steps of 20 ms):")
+  """The table of every physics point in the device's folder (this call's and earlier ones'); the
+  tasks a backend cannot express, one line per backend after it."""
+  print(f"\nsummary of {out} (steps/s; one step = one 20 ms control step of one world):")
+  print(f"  {'backend':>16} {'task':<10} {'batch':>7} {'raw':>9} {'env':>9} {'env/raw':>7}  note")
+  unsupported = {}
   for f in sorted(out.glob("*.json")):
     doc = results.load_json(f, "speed")
+    if doc.get("mode", "physics") != "physics":
+      continue
     for r in doc["rows"]:
-      if "env_steps_per_s" in r:
-        print(f"  {r['backend']:>16} {r['task']:<10} B={r['batch']:<7} {r['env_steps_per_s']:.3g}"
-              f"{'' if r['valid'] else ' (NONFINITE)'}")
+      if "unsupported" in r:
+        unsupported.setdefault(r["backend"], set()).add(r["task"])
+        continue
+      num = lambda key, fmt: format(r[key], fmt) if key in r else format("-", ">" + fmt.split(".")[0])
+      print(f"  {r['backend']:>16} {r['task']:<10} {r['batch']:>7} {num('raw_steps_per_s', '9.3g')} "
+            f"{num('env_steps_per_s', '9.3g')} {num('env_over_raw_cost', '7.2f')}  "
+            f"{'failed' if 'failed' in r else _invalid_flag(r).strip()}")
+  for backend, tasks in sorted(unsupported.items()):
+    print(f"  {backend} is unsupported on {', '.join(sorted(tasks, key=envs.TASKS.index))}")

@@ -580,6 +580,20 @@ def test_training_speed_of_algorithms_trained_together_at_several_seeds(tmp_path
   assert path.read_bytes() == written
 
 
+def test_training_speed_resume_measures_only_the_missing_algorithms(tmp_path, monkeypatch):
+  """Algorithms measured one program each: `--resume` measures the ones the file lacks, not all."""
+  from bench import speed
+  calls = []
+  def fake(family, backend, num_envs, updates, names, seeds, together, **fuse):
+    calls.append(tuple(names))
+    return [{"family": family, "algo": n, "backend": backend, "num_envs": num_envs, "seeds": seeds, "fuse_tasks": False,
+             "share_world": False, "updates": updates, "simulated_env_steps_per_s": 1.0, "valid": True} for n in names]
+  monkeypatch.setattr(speed, "measure_training", fake)
+  argv = lambda algos: ["speed", "--train", "--backend", "mujoco", "--algo", algos, "--out", str(tmp_path), "--resume"]
+  assert main(argv("a2c")) == 0 and main(argv("a2c,mtac")) == 0
+  assert calls == [("a2c",), ("mtac",)]
+
+
 def test_a_world_gone_non_finite_counts_once_and_invalidates_the_point(monkeypatch):
   """Bad in the raw run and at every step of the env's (auto-reset restarts it NaN): one world."""
   import jax.numpy as jnp
@@ -592,14 +606,93 @@ def test_a_world_gone_non_finite_counts_once_and_invalidates_the_point(monkeypat
 
 
 def test_a_diverging_mujoco_c_baseline_is_not_valid(monkeypatch):
-  """MuJoCo C resets a diverging world itself, leaving finite states and a warning."""
+  """mujoco.rollout stops a diverging world at MuJoCo's warning and clears the warnings before the
+  next world of its thread, leaving finite states: each such world is counted, wherever it falls."""
+  import jax
+  import jax.numpy as jnp
   from bench import speed
   cls = type(envs.parse_task("reacher-2"))
-  mjcf = cls.mjcf
+  mjcf, start = cls.mjcf, cls.initial_state
   monkeypatch.setattr(cls, "mjcf", lambda self: re.sub(r'gear="[^"]*"', 'gear="1e12"', mjcf(self)))
-  assert not speed.measure_rollout("reacher-2", batch=4, steps=50)["valid"]
+  assert speed.measure_rollout("reacher-2", batch=4, steps=50)["nonfinite_worlds"] == 4
   monkeypatch.setattr(cls, "mjcf", mjcf)
   assert speed.measure_rollout("reacher-2", batch=4, steps=50)["valid"]
+  # Some worlds start beyond mjMAXVAL (the 2nd, 4th and 5th of 8 on 2 threads: not each thread's last).
+  blown = lambda key: jax.random.uniform(key) < 0.4
+  monkeypatch.setattr(cls, "initial_state", lambda self, key: (jnp.where(blown(key), 1e11, start(self, key)[0]),
+                                                                start(self, key)[1]))
+  expected = int(sum(blown(k) for k in jax.random.split(jax.random.PRNGKey(0), 8)))
+  row = speed.measure_rollout("reacher-2", batch=8, steps=20)
+  assert 0 < expected < 8 and row["nonfinite_worlds"] == expected and not row["valid"]
+
+
+def test_speed_resume_keeps_the_baseline_and_remeasures_at_other_steps(tmp_path, monkeypatch):
+  """`--resume` measures the MuJoCo C baseline only where its file lacks the task, and a point
+  measured with another --steps counts as missing."""
+  from bench import speed
+  measured = []
+  def fake_rollout(task, batch, steps):
+    measured.append(("rollout", task, steps))
+    return {"task": task, "backend": "mujoco.rollout", "batch": batch, "steps": steps, "threads": 1,
+            "raw_steps_per_s": 1.0, "nonfinite_worlds": 0, "valid": True}
+  def fake_point(task, backend, batch, steps):
+    measured.append((backend, task, steps))
+    return {"task": task, "backend": backend, "batch": batch, "steps": steps, "raw_steps_per_s": 1.0,
+            "env_steps_per_s": 1.0, "env_over_raw_cost": 1.0, "compile_s": {"raw": 0.0, "env": 0.0},
+            "nonfinite_worlds": 0, "valid": True}
+  monkeypatch.setattr(speed, "measure_rollout", fake_rollout)
+  monkeypatch.setattr(speed, "measure_point", fake_point)
+  argv = lambda tasks, steps: ["speed", "--backend", "mjx", "--tasks", tasks, "--batch", "8", "--steps", str(steps),
+                               "--out", str(tmp_path), "--resume"]
+  assert main(argv("reacher-2", 10)) == 0 and len(measured) == 2
+  measured.clear()
+  assert main(argv("reacher-2,reacher-3", 10)) == 0
+  assert measured == [("mjx", "reacher-3", 10), ("rollout", "reacher-3", 10)]
+  measured.clear()
+  assert main(argv("reacher-2", 20)) == 0
+  assert measured == [("mjx", "reacher-2", 20), ("rollout", "reacher-2", 20)]
+
+
+def test_a_process_that_dies_mid_point_leaves_that_point_failed(tmp_path, monkeypatch):
+  """A point that takes its process down (a segfault, `timeout`) stays in the file as failed, not
+  as a silent gap, and `--resume` measures it again."""
+  from bench import speed
+  def dies(task, backend, batch, steps):
+    raise SystemExit("killed")   # not an Exception: measure_point lets it through, as a real crash
+  monkeypatch.setattr(speed, "measure_point", dies)
+  argv = ["speed", "--backend", "mjx", "--tasks", "reacher-2", "--batch", "8", "--no-rollout",
+          "--out", str(tmp_path / "speed"), "--resume"]
+  with pytest.raises(SystemExit):
+    main(argv)
+  [path] = tmp_path.glob("speed/*/mjx.json")
+  [row] = results.load_json(path, "speed")["rows"]
+  assert row["failed"] == speed.ENDED_DURING_POINT and not row["valid"]
+  board = "\n".join(leaderboard.speed_tables(leaderboard.load_speed(tmp_path)))
+  assert "| mjx | reacher-2 | failed |" in board
+  monkeypatch.setattr(speed, "measure_point", lambda task, backend, batch, steps: {
+      "task": task, "backend": backend, "batch": batch, "steps": steps, "raw_steps_per_s": 1.0, "env_steps_per_s": 1.0,
+      "env_over_raw_cost": 1.0, "compile_s": {"raw": 0.0, "env": 0.0}, "nonfinite_worlds": 0, "valid": True})
+  assert main(argv) == 0
+  assert [r["valid"] for r in results.load_json(path, "speed")["rows"]] == [True]
+
+
+def test_speed_targets_name_the_points_they_could_not_be_checked_on():
+  """"met on all N points" is only as good as N: the GPU matrix's gaps at B >= 16384 (not measured,
+  failed, NaN/Inf) are listed per backend; unsupported tasks are no gap; a NaN/Inf point of the
+  `warp` target says so."""
+  ok = lambda backend, task, batch, **kw: {"task": task, "backend": backend, "batch": batch, "raw_steps_per_s": 1.0,
+                                          "env_steps_per_s": 2e8, "env_over_raw_cost": 1.0, "valid": True, **kw}
+  rows = [ok("warp", t, b) for t in envs.TASKS for b in (16384, 131072) if (t, b) != ("grasp-4", 131072)]
+  rows = [r if (r["task"], r["batch"]) != ("reacher-2", 131072) else {**r, "valid": False} for r in rows]
+  rows += [{"task": "grasp-3", "backend": "mjx", "batch": 16384, "valid": False, "failed": "boom"},
+           *[{"task": t, "backend": "brax-spring", "batch": b, "valid": False, "unsupported": "no"}
+             for t in envs.TASKS for b in (16384, 131072)]]
+  doc = {"mode": "physics", "device": "GPU X"}
+  recorded = [(doc, r) for r in rows]
+  lines = "\n".join(leaderboard.speed_targets([(d, r) for d, r in recorded if "raw_steps_per_s" in r], recorded))
+  assert "warp on GPU X: NaN/Inf at reacher-2 (131072); not measured at grasp-4 (131072)." in lines
+  assert "NaN/Inf on GPU X, not a valid result" in lines and "brax-spring" not in lines
+  assert "mjx on GPU X: failed at grasp-3 (16384); not measured at " in lines
 
 
 def test_source_hash_names_the_code_on_any_copy(tmp_path):
