@@ -592,7 +592,9 @@ def speed_tables(docs: list[dict]) -> list[str]:
   if physics:
     out += ["### Physics and env steps/s", "",
             "One step = one 20 ms control step of one world. raw: the backend's own step; env: the "
-            "whole env step with auto-reset; env/raw: the env step's cost relative to raw."
+            "whole env step with auto-reset; env/raw: the env step's cost relative to raw. Each is timed after a "
+            "warm-up call: the median of the row's `timed_runs` calls (bench/speed.py), one call where a row "
+            "records none."
             + _faster_env_note(physics), "",
             "| device | backend | task | batch | raw steps/s | env steps/s | env/raw | compile s | valid | versions |",
             "|---|---|---|---|---|---|---|---|---|---|"]

@@ -8,7 +8,8 @@ Counting: one step is one control step of one world (FRAME_SKIP = 2 physics step
   baseline, at one batch per task: min(largest --batch, ROLLOUT_MAX_BATCH).
 - --train: env-steps/s of a whole training update (rollout + losses + Adam) per algorithm,
   counting every simulated world-step (all of the batch runs to the episode's step limit).
-Compile time (XLA compile + a first, warm-up call) is measured apart from run time (a second call). A point
+Compile time (XLA compile + a first, warm-up call) is measured apart from run time (the median of
+TIMED_RUNS further calls; rows from before it record no "timed_runs": one call). A point
 whose state goes NaN/Inf (or beyond mjMAXVAL) is marked "nonfinite" and its speed is not a valid
 result; a task that a backend cannot express is recorded as "unsupported", with the reason; a point
 whose backend raised, or whose process died while measuring it, as "failed" (--resume measures it
@@ -40,15 +41,22 @@ DEFAULT_BATCHES = "1,64,1024,16384,131072"
 ROLLOUT_MAX_BATCH = 4096   # mujoco.rollout's batch: the largest --batch up to this
 
 
+TIMED_RUNS = 3   # a point's run time is the median of this many calls (one call is at the mercy of one hiccup)
+
+
 def _timed(fn, *args):
   """(compile seconds, run seconds, output) of a jitted fn: compile, one warm-up run (Warp kernel
-  loading and CUDA-graph capture happen on the first call, so they count as compile), one timed run."""
+  loading and CUDA-graph capture happen on the first call, so they count as compile), then the
+  median of TIMED_RUNS timed runs (the same inputs, so the same work each time)."""
   t0 = time.perf_counter()
   compiled = jax.jit(fn).lower(*args).compile()
   jax.block_until_ready(compiled(*args))
-  t1 = time.perf_counter()
-  out = jax.block_until_ready(compiled(*args))
-  return t1 - t0, time.perf_counter() - t1, out
+  compile_s, runs = time.perf_counter() - t0, []
+  for _ in range(TIMED_RUNS):
+    t1 = time.perf_counter()
+    out = jax.block_until_ready(compiled(*args))
+    runs.append(time.perf_counter() - t1)
+  return compile_s, float(np.median(runs)), out
 
 
 def measure_physics(task: str, backend: str, batch: int, steps: int) -> dict:
@@ -93,7 +101,7 @@ def measure_physics(task: str, backend: str, batch: int, steps: int) -> dict:
   n = batch * steps
   return {"task": task, "backend": backend, "batch": batch, "steps": steps,
           "raw_steps_per_s": n / t_raw, "env_steps_per_s": n / t_env,
-          "env_over_raw_cost": t_env / t_raw,
+          "env_over_raw_cost": t_env / t_raw, "timed_runs": TIMED_RUNS,
           "compile_s": {"raw": round(c_raw, 2), "env": round(c_env, 2)},
           "nonfinite_worlds": nonfinite, "valid": nonfinite == 0}
 
