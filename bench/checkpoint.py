@@ -13,9 +13,17 @@ import numpy as np
 from bench.results import write_text
 
 
+def tree_paths(tree) -> list[str]:
+  """The key path of every leaf, in leaf order: what a leaf *is*, where its shape alone cannot
+  tell (Adam's mu and nu, or a chunk's return and success curves, have the same shapes)."""
+  return [jax.tree_util.keystr(k) for k, _ in jax.tree_util.tree_flatten_with_path(tree)[0]]
+
+
 def save(path: Path, state, logs: list, meta: dict) -> None:
+  """`logs` is a list of chunks of one structure: the first one's paths are stored."""
   leaves = [_to_numpy(x) for x in jax.tree.leaves(state)]
   log_leaves = [np.asarray(x) for x in jax.tree.leaves(logs)]
+  meta = {**meta, "state_paths": tree_paths(state), "log_paths": tree_paths(logs[0]) if logs else []}
   buffer = io.BytesIO()
   # Compressed: the logs are most of a long run's checkpoint and shrink well (a 20-seed Grasp run at
   # update 4850: 39 MB raw, 23 MB compressed, 0.8 s to write on 2 CPU cores).
@@ -32,13 +40,17 @@ def read_meta(path: Path) -> dict:
 
 
 def load(path: Path, state_like, logs_like_fn) -> tuple:
-  """(state, logs, meta) from `path`; `state_like` gives the pytree structure and key leaves;
-  `logs_like_fn(n_chunks)` gives the structure of the logs list."""
+  """(state, logs, meta) from `path`; `state_like` gives the pytree structure, key leaves and
+  shardings; `logs_like_fn(n_chunks)` gives the structure of the logs list. Checkpoints that
+  record their leaves' paths (all since 2026-12-18) are matched leaf by leaf, older ones by shape."""
   with np.load(path) as f:
     meta = json.loads(str(f["meta"]))
     like = jax.tree.leaves(state_like)
     stored = [f[f"s{i}"] for i in range(int(f["n_state"]))]
     expected = [_stored_shape(ref) for ref in like]
+    _check_paths(path, "training state", meta.get("state_paths"), tree_paths(state_like))
+    if meta.get("chunks_done"):
+      _check_paths(path, "logs", meta.get("log_paths"), tree_paths(logs_like_fn(1)[0]))
     if [x.shape for x in stored] != expected:
       raise ValueError(f"{path}: the checkpoint's training state does not fit this run "
                        f"({len(stored)} arrays, not the {len(expected)} of shapes this code builds); "
@@ -49,6 +61,17 @@ def load(path: Path, state_like, logs_like_fn) -> tuple:
     log_leaves = [f[f"l{i}"] for i in range(len(jax.tree.leaves(logs_like)))]
     logs = jax.tree.unflatten(jax.tree.structure(logs_like), log_leaves)
   return state, logs, meta
+
+
+def _check_paths(path: Path, what: str, stored: list[str] | None, expected: list[str]) -> None:
+  """One line naming the first leaf where a checkpoint's `what` and this code's differ."""
+  if stored is None or stored == expected:
+    return
+  first = next((i for i, (a, b) in enumerate(zip(stored, expected)) if a != b), min(len(stored), len(expected)))
+  had = stored[first] if first < len(stored) else "nothing"
+  wants = expected[first] if first < len(expected) else "nothing"
+  raise ValueError(f"{path}: the checkpoint's {what} does not fit this run (leaf {first} is {had}, this code "
+                   f"builds {wants}); it was written by another version of linkarm: delete it or run without --resume")
 
 
 def _stored_shape(ref) -> tuple:
@@ -65,9 +88,15 @@ def _to_numpy(x):
 
 
 def _from_numpy(x, ref):
+  """`x` as `ref` is: its dtype (a key's impl) and, where ref is a placed array, its sharding (the
+  seeds split over devices as `Trainer.init` placed them, so the first chunk neither reshards nor
+  loses its donation)."""
   if jax.dtypes.issubdtype(ref.dtype, jax.dtypes.prng_key):
-    return jax.random.wrap_key_data(x, impl=jax.random.key_impl(ref))
-  return jax.numpy.asarray(x, dtype=ref.dtype)
+    x = jax.random.wrap_key_data(x, impl=jax.random.key_impl(ref))
+  else:
+    x = jax.numpy.asarray(x, dtype=ref.dtype)
+  sharding = getattr(ref, "sharding", None)
+  return jax.device_put(x, sharding) if isinstance(sharding, jax.sharding.Sharding) else x
 
 
 def save_tree(path: Path, tree) -> None:

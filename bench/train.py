@@ -110,20 +110,38 @@ def train(job: Job, out_dir: Path = results.ROOT / "runs", checkpoint_dir: Path 
   earlier = {"wall_s": 0.0, "sessions": 0, "commits": [], "sources": [], "cards": []}
   version = results.code_version()
   commit, source = version["commit"], version["source"]
+  # What the run's bits depend on besides the code: a resume under other packages or on another
+  # platform continues, but is no longer bit-identical to an uninterrupted run.
+  software = {**results.versions(), "platform": jax.default_backend()}
   if resume and ckpt.exists():
     abstract = jax.eval_shape(trainer.run_chunk, state)[1]
     state, logs, meta = checkpoint.load(ckpt, state, lambda n: [abstract] * n)
+    if meta.get("run_id", job.run_id) != job.run_id:
+      raise ValueError(f"{ckpt} holds run {meta['run_id']}, not {job.run_id}: it was copied or renamed; "
+                       "give the run's own checkpoint, or delete it to start over")
     logs = list(logs)
     earlier = {k: meta.get(k, v) for k, v in earlier.items()}
     print(f"resumed {job.run_id} at update {meta['chunks_done'] * chunk} of {n_chunks * chunk}")
-    if earlier["sources"]:
-      changed, was = source != earlier["sources"][-1], earlier["sources"][-1]
+    # The last session's code: "sources" and "commits" list each distinct one once, in first-seen
+    # order, so their last entry is not the last session's once a run went back to earlier code.
+    was_source = meta.get("last_source", (earlier["sources"] or [None])[-1])
+    was_commit = meta.get("last_commit", (earlier["commits"] or [None])[-1])
+    if was_source is not None:
+      changed = source != was_source
     else:   # a checkpoint from before "sources": its commit is all there is to compare
-      changed, was = bool(earlier["commits"]) and commit != earlier["commits"][-1], "not recorded"
+      changed, was_source = was_commit is not None and commit != was_commit, "not recorded"
     if changed:
-      print(f"note: the checkpoint was written by other code (source {was}, commit {earlier['commits'][-1]}), "
+      print(f"note: the checkpoint was written by other code (source {was_source}, commit {was_commit}), "
             f"this is source {source}, commit {commit}; the run records both (a change to algos/ or envs/ "
             "in between makes it a mixed run)")
+    if meta.get("software", software) != software:
+      differ = sorted(k for k in {**software, **meta["software"]} if software.get(k) != meta["software"].get(k))
+      print("note: the checkpoint was written under other software ("
+            + ", ".join(f"{k} {meta['software'].get(k, '-')} -> {software.get(k, '-')}" for k in differ)
+            + "): the run goes on, but is not bit-identical to one made in one go")
+  elif resume:
+    print(f"{job.run_id}: no checkpoint at {ckpt}, starting at update 0 (a run of another command, e.g. other "
+          "--seeds, --episodes or --checkpoint-dir, has another id)")
   resumed_at = len(logs)
   commits = list(dict.fromkeys(earlier["commits"] + [commit]))
   sources = list(dict.fromkeys(earlier["sources"] + [source]))
@@ -143,6 +161,7 @@ def train(job: Job, out_dir: Path = results.ROOT / "runs", checkpoint_dir: Path 
       checkpoint.save(ckpt, state, logs, {"chunks_done": len(logs), "run_id": job.run_id, "commits": commits,
                                           "updates_done": len(logs) * chunk, "updates": n_chunks * chunk,
                                           "sources": sources, "cards": cards, "sessions": earlier["sessions"] + 1,
+                                          "last_source": source, "last_commit": commit, "software": software,
                                           "wall_s": earlier["wall_s"] + time.perf_counter() - started})
   bar.close()
   failure = np.asarray(state.failure)   # [seeds, algos]
@@ -243,7 +262,9 @@ def _write(job, trainer, logs, failure, params, timing, out_dir) -> list[Path]:
         return x
       ends, ret = _bin(get("return"), CURVE_POINTS)
       _, succ = _bin(get("success"), CURVE_POINTS)
-      steps = float(np.nansum(get("steps")))
+      # Every transition taken, the frozen seed's update that tripped the guard included (after
+      # it, its worlds take none).
+      steps = float(_stack(logs, lambda c: np.asarray(c[a]["tasks"][i]["steps"]))[:, :updates].sum())
       total_steps += steps
       curves[task] = {"episodes": (ends * cfg.num_envs).tolist(),
                       "return": _json_curve(ret), "success": _json_curve(succ),
@@ -275,8 +296,10 @@ def _write(job, trainer, logs, failure, params, timing, out_dir) -> list[Path]:
     paths.append(path)
   ran, compile_s = timing["chunks_this_session"], timing["first_chunk_with_compile_s"]
   after = timing["this_session_s"] - compile_s
-  per_chunk = total_steps / max(len(logs), 1)
-  rate = (f"{per_chunk * (ran - 1) / after:.3g} env-steps/s after it" if ran > 1 and after > 0
+  # The rate of this session's chunks after its first (the one that compiled): their own steps,
+  # the last chunk's overshoot included, since it was timed too.
+  timed = sum(float(np.asarray(t["steps"]).sum()) for c in logs[len(logs) - ran + 1:] for log in c for t in log["tasks"])
+  rate = (f"{timed / after:.3g} env-steps/s after it" if ran > 1 and after > 0
           else "one chunk only, no rate after compile")
   print(f"{total_steps:.3g} env steps (inside episodes, all algorithms, tasks and seeds) in "
         f"{timing['wall_s']:.1f} s over {timing['sessions']} session(s); this session ran {ran} chunk(s), "

@@ -30,8 +30,9 @@ def curves(out: Path) -> dict:
 
 def test_sigkill_then_resume_gives_the_same_curves(tmp_path):
   straight = tmp_path / "straight"
-  proc = train(straight)
-  assert proc.wait(timeout=600) == 0, proc.stdout.read()
+  proc = train(straight, "--resume")   # nothing to resume: a fresh run, and it says so
+  out = proc.communicate(timeout=600)[0]
+  assert proc.returncode == 0 and "no checkpoint at" in out and "starting at update 0" in out, out
 
   killed, ckpts = tmp_path / "killed", tmp_path / "ckpt"
   proc = train(killed, "--checkpoint-dir", str(ckpts))
@@ -52,20 +53,31 @@ def test_sigkill_then_resume_gives_the_same_curves(tmp_path):
   assert proc.returncode == 2 and "pass --resume" in out and "Traceback" not in out, out
   assert ckpt.read_bytes() == written
 
-  # As if other code had written the checkpoint: the resumed run says so and records both.
+  # Another run's checkpoint under this run's name is refused in one line.
   with np.load(ckpt) as f:
     arrays = dict(f)
-  # ... and from before checkpoints named each session's card ("cards").
   meta = json.loads(str(arrays["meta"]))
-  assert meta["cards"] == [results.device_name()] * meta["sessions"]
-  del meta["cards"]
-  arrays["meta"] = json.dumps({**meta, "sources": ["0123456789ab"]})
   with open(ckpt, "wb") as f:
-    np.savez(f, **arrays)
+    np.savez(f, **{**arrays, "meta": json.dumps({**meta, "run_id": "reacher-2_mujoco_full_0000"})})
+  proc = train(killed, "--checkpoint-dir", str(ckpts), "--resume")
+  out = proc.communicate(timeout=600)[0]
+  assert proc.returncode == 2 and "holds run reacher-2_mujoco_full_0000" in out and "Traceback" not in out, out
+
+  # As if other code under other software had written the checkpoint, from before checkpoints
+  # named each session's card ("cards") and the last session's code ("last_source"): the resumed
+  # run says so and records both.
+  assert meta["cards"] == [results.device_name()] * meta["sessions"]
+  assert meta["last_source"] == results.source_hash() and meta["software"]["platform"] == "cpu"
+  for key in ("cards", "last_source", "last_commit"):
+    del meta[key]
+  meta = {**meta, "sources": ["0123456789ab"], "software": {**meta["software"], "jax": "0.0.1"}}
+  with open(ckpt, "wb") as f:
+    np.savez(f, **{**arrays, "meta": json.dumps(meta)})
   proc = train(killed, "--checkpoint-dir", str(ckpts), "--resume")
   out = proc.communicate(timeout=600)[0]
   assert proc.returncode == 0, out
   assert "resumed" in out and "written by other code (source 0123456789ab" in out, out
+  assert "written under other software (jax 0.0.1 -> " in out, out
   assert curves(killed) == curves(straight)
   assert not any(ckpts.glob("*.npz"))  # a finished run removes its checkpoint
   # The timing covers both sessions, not the last one alone, and names the code that ran.
@@ -104,3 +116,14 @@ def test_a_checkpoint_that_does_not_fit_the_run_is_refused_in_words(tmp_path):
     assert {i.compress_type for i in f.infolist()} == {zipfile.ZIP_DEFLATED}
   with pytest.raises(ValueError, match="does not fit this run.*another version of linkarm"):
     checkpoint.load(path, {"w": jnp.ones((2, 4))}, lambda n: [])
+  # Leaves of one shape (Adam's mu and nu, a chunk's curves) are told apart by their paths: a
+  # renamed one is refused, never read into the wrong place.
+  logs = [{"return": jnp.zeros((2, 3)), "success": jnp.ones((2, 3))}]
+  checkpoint.save(path, {"mu": jnp.zeros(2), "nu": jnp.ones(2)}, logs, {"chunks_done": 1})
+  state, loaded, _ = checkpoint.load(path, {"mu": jnp.ones(2), "nu": jnp.ones(2)}, lambda n: logs * n)
+  assert float(state["nu"].sum()) == 2.0 and float(loaded[0]["success"].sum()) == 6.0
+  with pytest.raises(ValueError, match=r"training state does not fit this run \(leaf 1 is \['nu'\], this code builds \['nv'\]\)"):
+    checkpoint.load(path, {"mu": jnp.ones(2), "nv": jnp.ones(2)}, lambda n: logs * n)
+  renamed = [{"return": jnp.zeros((2, 3)), "solved": jnp.ones((2, 3))}]
+  with pytest.raises(ValueError, match=r"logs does not fit this run \(leaf 1 is \['success'\], this code builds \['solved'\]\)"):
+    checkpoint.load(path, {"mu": jnp.ones(2), "nu": jnp.ones(2)}, lambda n: renamed * n)
