@@ -39,8 +39,6 @@ from bench.cli import UsageError, parse_list, positive_int, refuse_repeats
 
 DEFAULT_BATCHES = "1,64,1024,16384,131072"
 ROLLOUT_MAX_BATCH = 4096   # mujoco.rollout's batch: the largest --batch up to this
-
-
 TIMED_RUNS = 3   # a point's run time is the median of this many calls (one call is at the mercy of one hiccup)
 
 
@@ -153,12 +151,12 @@ def physics_matrix(backend: str, tasks, batches, steps: int, path: Path | None, 
 ENDED_DURING_POINT = "the process ended while measuring this point (a crash, or a time limit)"
 
 
-def _measured(path: Path, steps: int | None = None, done=lambda r: "failed" not in r) -> set:
+def _measured(path: Path, steps: int | None = None) -> set:
   """The points (_POINT keys) a speed file at `path` already holds from this device and these
-  versions, with `done(row)` and, where given, the same `steps` per point: what `--resume` skips."""
+  versions, not failed and, where given, at the same `steps`: what `--resume` skips."""
   mode = "train" if path.name.startswith("train_") else "physics"
   return {_POINT[mode](r) for r in results.mergeable_rows(path, "speed", results.provenance())
-          if done(r) and (steps is None or r.get("steps", steps) == steps)}
+          if "failed" not in r and (steps is None or r.get("steps", steps) == steps)}
 
 
 def _invalid_flag(row: dict) -> str:
