@@ -91,6 +91,10 @@ def train(job: Job, out_dir: Path = results.ROOT / "runs", checkpoint_dir: Path 
     print(f"{job.run_id}: finished already ({', '.join(p.name for p in finished)}); nothing to resume")
     return finished
   refuse_to_start_over([ckpt], resume)
+  held = checkpoint.read_meta(ckpt).get("run_id", job.run_id) if resume and ckpt.exists() else job.run_id
+  if held != job.run_id:   # refused before anything is built
+    raise ValueError(f"{ckpt} holds run {held}, not {job.run_id}: it was copied or renamed; give the run's "
+                     "own checkpoint, or delete it to start over")
   # As few chunks of at most cfg.chunk updates as cover the run, all of one size (one compiled
   # program); the last chunk overshoots by less than one update per chunk, and the overshoot
   # is cut from the logs.
@@ -116,9 +120,6 @@ def train(job: Job, out_dir: Path = results.ROOT / "runs", checkpoint_dir: Path 
   if resume and ckpt.exists():
     abstract = jax.eval_shape(trainer.run_chunk, state)[1]
     state, logs, meta = checkpoint.load(ckpt, state, lambda n: [abstract] * n)
-    if meta.get("run_id", job.run_id) != job.run_id:
-      raise ValueError(f"{ckpt} holds run {meta['run_id']}, not {job.run_id}: it was copied or renamed; "
-                       "give the run's own checkpoint, or delete it to start over")
     logs = list(logs)
     earlier = {k: meta.get(k, v) for k, v in earlier.items()}
     print(f"resumed {job.run_id} at update {meta['chunks_done'] * chunk} of {n_chunks * chunk}")
