@@ -19,7 +19,7 @@ import scipy.stats
 
 import algos
 import envs
-from bench import results
+from bench import results, speed
 from bench.cli import UsageError
 
 FINAL_FRACTION = 0.1
@@ -474,7 +474,7 @@ OVERHEAD_BATCH = 16384
 WARP_TARGET = ("warp", "reacher-2", 131072, 1e8)   # backend, task, batch, env steps/s
 
 
-OVERHEAD_BATCHES = (16384, 131072)   # the default sweep's batches at or above OVERHEAD_BATCH
+OVERHEAD_BATCHES = tuple(b for b in map(int, speed.DEFAULT_BATCHES.split(",")) if b >= OVERHEAD_BATCH)
 
 
 def target_gaps(recorded) -> list[str]:
@@ -482,7 +482,7 @@ def target_gaps(recorded) -> list[str]:
   there that the env/raw target could not be checked on: not measured, failed or NaN/Inf (the
   tasks a backend cannot express excepted), so that "met on all N points" says what N leaves out."""
   out = []
-  rows = [(d, r) for d, r in recorded if not d.get("reduced") and r["backend"] != "mujoco.rollout"]
+  rows = [(d, r) for d, r in recorded if not d.get("reduced") and r["backend"] != speed.ROLLOUT]
   for device in sorted({d["device"] for d, r in rows if r["batch"] >= OVERHEAD_BATCH}):
     cell = {(r["backend"], r["task"], r["batch"]): r for d, r in rows if d["device"] == device}
     for backend in sorted({b for b, _, _ in cell}):

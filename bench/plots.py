@@ -26,6 +26,7 @@ import numpy as np  # noqa: E402
 import algos  # noqa: E402
 import envs  # noqa: E402
 from bench import leaderboard, results  # noqa: E402
+from bench import speed as speed_cmd  # noqa: E402  (this module has a speed() of its own)
 
 COLOURS = {"mtac": "tab:red", "a2c": "tab:blue", "distral-1col": "tab:green", "distral-2col": "tab:orange"}
 SPARE_COLOURS = ("tab:purple", "tab:brown", "tab:pink", "tab:gray", "tab:olive", "tab:cyan")
@@ -192,7 +193,7 @@ def speed(docs: list[dict], out: Path) -> list[Path]:
       continue
     for r in d["rows"]:
       # mujoco.rollout has no env: its (raw) control steps/s are the CPU baseline on that machine.
-      per_s = r.get("env_steps_per_s", r["raw_steps_per_s"] if r["backend"] == "mujoco.rollout" else None)
+      per_s = r.get("env_steps_per_s", r["raw_steps_per_s"] if r["backend"] == speed_cmd.ROLLOUT else None)
       if per_s is not None:
         series[(r["task"].rsplit("-", 1)[0], d["device"], r["backend"], r["task"])].append(
             (r["batch"], per_s, r["valid"], r.get("threads")))
@@ -213,7 +214,7 @@ def speed(docs: list[dict], out: Path) -> list[Path]:
           continue
         pts = sorted(pts)
         line, marker = style.get(task.rsplit("-", 1)[1], ("-", "o"))
-        if backend == "mujoco.rollout":
+        if backend == speed_cmd.ROLLOUT:
           ax.loglog(*zip(*[(x, y) for x, y, *_ in pts]), linestyle="none", marker=marker, markersize=9,
                     markerfacecolor="none", color="k", label=f"MuJoCo C ({pts[0][3]} threads) {task}")
         else:   # a NaN/Inf point is no speed: the line joins the valid points only

@@ -109,11 +109,17 @@ def within_maxval(x) -> np.ndarray:
   return (np.abs(np.asarray(x)) <= mujoco.mjMAXVAL).all(-1)
 
 
+ROLLOUT = "mujoco.rollout"   # the baseline's "backend" in the rows: MuJoCo C, no env
+
+
 def measure_point(task: str, backend: str, batch: int, steps: int) -> dict:
-  """`measure_physics`, or a row saying why a cell is empty: "unsupported" for a task the backend
-  cannot express, "failed" for a backend that raised (a Warp graph capture, a CUDA error). A
-  failed point does not stop the matrix, and `--resume` measures it again."""
+  """`measure_physics` (`measure_rollout` for ROLLOUT), or a row saying why a cell is empty:
+  "unsupported" for a task the backend cannot express, "failed" for a backend that raised (a Warp
+  graph capture, a CUDA error). A failed point does not stop the matrix, and `--resume` measures
+  it again."""
   try:
+    if backend == ROLLOUT:
+      return measure_rollout(task, batch, steps)
     return measure_physics(task, backend, batch, steps)
   except envs.backends.UnsupportedTask as e:
     return {"task": task, "backend": backend, "batch": batch, "steps": steps, "unsupported": str(e), "valid": False}
@@ -130,13 +136,15 @@ def physics_matrix(backend: str, tasks, batches, steps: int, path: Path | None, 
   already holds from this device, these versions and this `steps` are skipped (failed ones are
   measured again)."""
   measured = _measured(path, steps) if path and resume else set()
+  held = _measured(path) if path else set()   # good rows a placeholder must not replace
   rows = []
   for task in tasks:
     for b in batches:
-      if _POINT["physics"]({"task": task, "batch": b}) in measured:
+      point = _POINT["physics"]({"task": task, "batch": b})
+      if point in measured:
         print(f"{backend:>16} {task:<10} B={b:<7} measured already (--resume)", flush=True)
         continue
-      if path:   # in the file until the point's own row replaces it: a process that dies here says so
+      if path and point not in held:   # until the point's own row replaces it: a process that dies here says so
         write_merged(path, rows + [{"task": task, "backend": backend, "batch": b, "steps": steps, "valid": False,
                                     "failed": ENDED_DURING_POINT}], complete=False)
       rows.append(row := measure_point(task, backend, b, steps))
@@ -156,12 +164,19 @@ def _measured(path: Path, steps: int | None = None) -> set:
   versions, not failed and, where given, at the same `steps`: what `--resume` skips."""
   mode = "train" if path.name.startswith("train_") else "physics"
   return {_POINT[mode](r) for r in results.mergeable_rows(path, "speed", results.provenance())
-          if "failed" not in r and (steps is None or r.get("steps", steps) == steps)}
+          if "failed" not in r and (steps is None or r.get("steps", steps) == steps)
+          # baseline rows from before `stopped_worlds` were judged by MuJoCo's warnings, which miss worlds
+          and (r.get("backend") != ROLLOUT or "nonfinite_worlds" in r)}
 
 
 def _invalid_flag(row: dict) -> str:
   """What a progress line adds for a point whose state diverged: nothing for a valid one."""
-  return "" if row["valid"] else f"  NONFINITE in {row.get('nonfinite_worlds', 'some')} worlds: not a valid result"
+  if row["valid"]:
+    return ""
+  if row["backend"] == ROLLOUT:
+    return (f"  {row.get('nonfinite_worlds', 'some')} worlds stopped early by a MuJoCo warning (diverged, or a "
+            "full buffer): not a valid result")
+  return f"  NONFINITE in {row.get('nonfinite_worlds', 'some')} worlds: not a valid result"
 
 
 def print_point(row: dict) -> None:
@@ -172,6 +187,9 @@ def print_point(row: dict) -> None:
       print(f"{head} {why}: {row[why][:90]}", flush=True)
       return
   flag = _invalid_flag(row)
+  if row["backend"] == ROLLOUT:
+    print(f"{head} raw {row['raw_steps_per_s']:.3g}/s on {row['threads']} threads{flag}", flush=True)
+    return
   print(f"{head} raw {row['raw_steps_per_s']:.3g}/s  env {row['env_steps_per_s']:.3g}/s  env/raw cost "
         f"{row['env_over_raw_cost']:.2f}  compile {row['compile_s']['raw']:.1f}+{row['compile_s']['env']:.1f} s"
         f"{flag}", flush=True)
@@ -183,17 +201,18 @@ def host_cores() -> int:
 
 
 def stopped_worlds(model: mujoco.MjModel, states: np.ndarray, physics_steps: int) -> np.ndarray:
-  """Per world of a mujoco.rollout of mjSTATE_FULLPHYSICS states: whether it diverged. rollout
-  stops stepping a world at a MuJoCo warning (a diverging state) and clears the warnings before
-  each world, so they say nothing afterwards, and the states stay finite: such a world's clock (the
-  state's first field, mjSTATE_TIME) stops short of the end."""
+  """Per world of a mujoco.rollout of mjSTATE_FULLPHYSICS states: whether it stopped early.
+  rollout stops stepping a world at any MuJoCo warning (a diverging state, or a full contact or
+  constraint buffer) and clears the warnings before each world, so they say nothing afterwards,
+  and the states stay finite: such a world's clock (the state's first field, mjSTATE_TIME) stops
+  short of the end. It did fewer steps than counted, so the point is not valid either way."""
   end = physics_steps * model.opt.timestep
-  return ~np.isclose(states[:, -1, 0], end) | ~np.isfinite(states).all(axis=(1, 2))
+  return (np.abs(states[:, -1, 0] - end) > model.opt.timestep / 2) | ~np.isfinite(states).all(axis=(1, 2))
 
 
 def measure_rollout(task: str, batch: int, steps: int) -> dict:
   """MuJoCo C through mujoco.rollout on every core this process may use: control steps/s. One
-  thread pool for a warm-up call and the timed call, as for the JAX points."""
+  thread pool, a warm-up call, then the median of TIMED_RUNS timed calls, as for the JAX points."""
   spec = envs.parse_task(task)
   model = mujoco.MjModel.from_xml_string(spec.mjcf())
   threads = host_cores()
@@ -206,14 +225,16 @@ def measure_rollout(task: str, batch: int, steps: int) -> dict:
     mujoco.mj_getState(model, datas[0], state0[i], kind)
   control = np.random.default_rng(0).uniform(-1, 1, (batch, 1, model.nu))
   control = np.repeat(control, steps * FRAME_SKIP, axis=1)
+  runs = []
   with mj_rollout.Rollout(nthread=threads) as pool:
     pool.rollout(model, datas, state0[:threads], control[:threads])
-    t0 = time.perf_counter()
-    states, _ = pool.rollout(model, datas, state0, control)
-    seconds = time.perf_counter() - t0
+    for _ in range(TIMED_RUNS):
+      t0 = time.perf_counter()
+      states, _ = pool.rollout(model, datas, state0, control)
+      runs.append(time.perf_counter() - t0)
   stopped = stopped_worlds(model, states, steps * FRAME_SKIP)
-  return {"task": task, "backend": "mujoco.rollout", "batch": batch, "steps": steps,
-          "threads": threads, "raw_steps_per_s": batch * steps / seconds,
+  return {"task": task, "backend": ROLLOUT, "batch": batch, "steps": steps, "threads": threads,
+          "raw_steps_per_s": batch * steps / float(np.median(runs)), "timed_runs": TIMED_RUNS,
           "nonfinite_worlds": int(stopped.sum()), "valid": not stopped.any()}
 
 
@@ -287,7 +308,8 @@ def add_parser(sub):
                       "share_world)")
   p.add_argument("--out", default=str(results.ROOT / "speed"))
   p.add_argument("--resume", action="store_true",
-                 help="skip the points the backend's file already holds from this device and these versions")
+                 help="skip the points the backend's file (and the baseline's) already holds from this device, "
+                      "these versions and this --steps; failed points are measured again")
   p.set_defaults(run=main)
 
 
@@ -345,17 +367,8 @@ def main(args: argparse.Namespace) -> None:
   for backend in backends:
     physics_matrix(backend, tasks, batches, args.steps, out / f"{backend}.json", args.resume)
   if not args.no_rollout:   # the MuJoCo C baseline, in its own file, at one batch per task
-    path, rows, b = out / "mujoco.rollout.json", [], min(max(batches), ROLLOUT_MAX_BATCH)
-    measured = _measured(path, args.steps) if args.resume else set()
-    for task in tasks:
-      if _POINT["physics"]({"task": task, "batch": b}) in measured:
-        print(f"{'mujoco.rollout':>16} {task:<10} B={b:<7} measured already (--resume)", flush=True)
-        continue
-      rows.append(row := measure_rollout(task, b, args.steps))
-      print(f"{'mujoco.rollout':>16} {task:<10} B={b:<7} raw {row['raw_steps_per_s']:.3g}/s on {row['threads']} "
-            f"threads{_invalid_flag(row)}", flush=True)
-    if rows:
-      print(f"wrote {write_merged(path, rows, complete=True)}")
+    physics_matrix(ROLLOUT, tasks, [min(max(batches), ROLLOUT_MAX_BATCH)], args.steps, out / f"{ROLLOUT}.json",
+                   args.resume)
   _summary(out)
 
 

@@ -611,13 +611,15 @@ def test_a_diverging_mujoco_c_baseline_is_not_valid(monkeypatch):
   import jax
   import jax.numpy as jnp
   from bench import speed
+  monkeypatch.setattr(speed, "host_cores", lambda: 2)   # fewer threads than worlds, on any machine
   cls = type(envs.parse_task("reacher-2"))
   mjcf, start = cls.mjcf, cls.initial_state
   monkeypatch.setattr(cls, "mjcf", lambda self: re.sub(r'gear="[^"]*"', 'gear="1e12"', mjcf(self)))
   assert speed.measure_rollout("reacher-2", batch=4, steps=50)["nonfinite_worlds"] == 4
   monkeypatch.setattr(cls, "mjcf", mjcf)
   assert speed.measure_rollout("reacher-2", batch=4, steps=50)["valid"]
-  # Some worlds start beyond mjMAXVAL (the 2nd, 4th and 5th of 8 on 2 threads: not each thread's last).
+  # Some of 8 worlds on 2 threads start beyond mjMAXVAL: a thread's earlier worlds' warnings are
+  # cleared by its later ones, so only the clock can count them all.
   blown = lambda key: jax.random.uniform(key) < 0.4
   monkeypatch.setattr(cls, "initial_state", lambda self, key: (jnp.where(blown(key), 1e11, start(self, key)[0]),
                                                                 start(self, key)[1]))
@@ -627,53 +629,60 @@ def test_a_diverging_mujoco_c_baseline_is_not_valid(monkeypatch):
 
 
 def test_speed_resume_keeps_the_baseline_and_remeasures_at_other_steps(tmp_path, monkeypatch):
-  """`--resume` measures the MuJoCo C baseline only where its file lacks the task, and a point
-  measured with another --steps counts as missing."""
+  """`--resume` measures the MuJoCo C baseline only where its file lacks the task (or holds a row
+  judged before `stopped_worlds`), and a point measured with another --steps counts as missing."""
   from bench import speed
   measured = []
-  def fake_rollout(task, batch, steps):
-    measured.append(("rollout", task, steps))
-    return {"task": task, "backend": "mujoco.rollout", "batch": batch, "steps": steps, "threads": 1,
-            "raw_steps_per_s": 1.0, "nonfinite_worlds": 0, "valid": True}
   def fake_point(task, backend, batch, steps):
     measured.append((backend, task, steps))
     return {"task": task, "backend": backend, "batch": batch, "steps": steps, "raw_steps_per_s": 1.0,
             "env_steps_per_s": 1.0, "env_over_raw_cost": 1.0, "compile_s": {"raw": 0.0, "env": 0.0},
-            "nonfinite_worlds": 0, "valid": True}
-  monkeypatch.setattr(speed, "measure_rollout", fake_rollout)
+            "threads": 1, "nonfinite_worlds": 0, "valid": True}
   monkeypatch.setattr(speed, "measure_point", fake_point)
   argv = lambda tasks, steps: ["speed", "--backend", "mjx", "--tasks", tasks, "--batch", "8", "--steps", str(steps),
                                "--out", str(tmp_path), "--resume"]
+  baseline = tmp_path / results.card_slug() / "mujoco.rollout.json"
+  old = {k: v for k, v in fake_point("reacher-3", speed.ROLLOUT, 8, 10).items() if k != "nonfinite_worlds"}
+  speed.write_merged(baseline, [old], complete=True)
+  measured.clear()
   assert main(argv("reacher-2", 10)) == 0 and len(measured) == 2
   measured.clear()
   assert main(argv("reacher-2,reacher-3", 10)) == 0
-  assert measured == [("mjx", "reacher-3", 10), ("rollout", "reacher-3", 10)]
+  assert measured == [("mjx", "reacher-3", 10), (speed.ROLLOUT, "reacher-3", 10)]
   measured.clear()
   assert main(argv("reacher-2", 20)) == 0
-  assert measured == [("mjx", "reacher-2", 20), ("rollout", "reacher-2", 20)]
+  assert measured == [("mjx", "reacher-2", 20), (speed.ROLLOUT, "reacher-2", 20)]
 
 
 def test_a_process_that_dies_mid_point_leaves_that_point_failed(tmp_path, monkeypatch):
   """A point that takes its process down (a segfault, `timeout`) stays in the file as failed, not
-  as a silent gap, and `--resume` measures it again."""
+  as a silent gap, and `--resume` measures it again; a good row from an earlier call is kept."""
   from bench import speed
-  def dies(task, backend, batch, steps):
-    raise SystemExit("killed")   # not an Exception: measure_point lets it through, as a real crash
-  monkeypatch.setattr(speed, "measure_point", dies)
-  argv = ["speed", "--backend", "mjx", "--tasks", "reacher-2", "--batch", "8", "--no-rollout",
-          "--out", str(tmp_path / "speed"), "--resume"]
-  with pytest.raises(SystemExit):
-    main(argv)
+  fatal = {8}
+  def point(task, backend, batch, steps):
+    if batch in fatal:
+      raise SystemExit("killed")   # not an Exception: measure_point lets it through, as a real crash
+    return {"task": task, "backend": backend, "batch": batch, "steps": steps, "raw_steps_per_s": 1.0,
+            "env_steps_per_s": 1.0, "env_over_raw_cost": 1.0, "compile_s": {"raw": 0.0, "env": 0.0},
+            "nonfinite_worlds": 0, "valid": True}
+  monkeypatch.setattr(speed, "measure_point", point)
+  argv = lambda batches, *extra: ["speed", "--backend", "mjx", "--tasks", "reacher-2", "--batch", batches,
+                                  "--no-rollout", "--out", str(tmp_path / "speed"), *extra]
+  rows = lambda: {r["batch"]: r for r in results.load_json(path, "speed")["rows"]}
+  assert main(argv("1")) == 0
   [path] = tmp_path.glob("speed/*/mjx.json")
-  [row] = results.load_json(path, "speed")["rows"]
-  assert row["failed"] == speed.ENDED_DURING_POINT and not row["valid"]
+  with pytest.raises(SystemExit):
+    main(argv("1,8"))   # B=1 measured again, then the process dies at B=8
+  assert rows()[1]["valid"] and rows()[8]["failed"] == speed.ENDED_DURING_POINT and not rows()[8]["valid"]
   board = "\n".join(leaderboard.speed_tables(leaderboard.load_speed(tmp_path)))
-  assert "| mjx | reacher-2 | failed |" in board
-  monkeypatch.setattr(speed, "measure_point", lambda task, backend, batch, steps: {
-      "task": task, "backend": backend, "batch": batch, "steps": steps, "raw_steps_per_s": 1.0, "env_steps_per_s": 1.0,
-      "env_over_raw_cost": 1.0, "compile_s": {"raw": 0.0, "env": 0.0}, "nonfinite_worlds": 0, "valid": True})
-  assert main(argv) == 0
-  assert [r["valid"] for r in results.load_json(path, "speed")["rows"]] == [True]
+  assert "| mjx | reacher-2 | 1 | failed |" in board
+  fatal = {1}
+  with pytest.raises(SystemExit):
+    main(argv("1"))   # dies re-measuring a point the file holds: the good row stays
+  assert rows()[1]["valid"]
+  fatal = set()
+  assert main(argv("1,8", "--resume")) == 0
+  assert [r["valid"] for r in rows().values()] == [True, True]
 
 
 def test_speed_targets_name_the_points_they_could_not_be_checked_on():

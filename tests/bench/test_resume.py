@@ -68,7 +68,7 @@ def test_sigkill_then_resume_gives_the_same_curves(tmp_path):
   # run says so and records both.
   assert meta["cards"] == [results.device_name()] * meta["sessions"]
   assert meta["last_source"] == results.source_hash() and meta["software"]["platform"] == "cpu"
-  for key in ("cards", "last_source", "last_commit"):
+  for key in ("cards", "last_source", "last_commit", "state_paths", "log_paths"):   # as the committed ones
     del meta[key]
   meta = {**meta, "sources": ["0123456789ab"], "software": {**meta["software"], "jax": "0.0.1"}}
   with open(ckpt, "wb") as f:
