@@ -92,9 +92,9 @@ def measure_physics(task: str, backend: str, batch: int, steps: int) -> dict:
   finally:   # a matrix of 45 points per process: Warp's Data at B = 131072 is gigabytes
     envs.release(env)
   # A world counts once, bad in the raw run (which never resets) or at any step of the env's; the
-  # raw run's test is the env's (envs/env.py: NaN, Inf or beyond mjMAXVAL), so that a world blown
-  # up but finite is caught in both.
-  raw_bad = ~(within_maxval(q) & within_maxval(v))
+  # raw run's test is the env's own (NaN, Inf or beyond mjMAXVAL), so that a world blown up but
+  # finite is caught in both.
+  raw_bad = ~np.asarray(jax.vmap(envs.env.within_maxval)(q, v))
   nonfinite = int((raw_bad | np.asarray(env_bad)).sum())
   n = batch * steps
   return {"task": task, "backend": backend, "batch": batch, "steps": steps,
@@ -102,11 +102,6 @@ def measure_physics(task: str, backend: str, batch: int, steps: int) -> dict:
           "env_over_raw_cost": t_env / t_raw, "timed_runs": TIMED_RUNS,
           "compile_s": {"raw": round(c_raw, 2), "env": round(c_env, 2)},
           "nonfinite_worlds": nonfinite, "valid": nonfinite == 0}
-
-
-def within_maxval(x) -> np.ndarray:
-  """Per world (last axis reduced): every value finite and within MuJoCo's mjMAXVAL."""
-  return (np.abs(np.asarray(x)) <= mujoco.mjMAXVAL).all(-1)
 
 
 ROLLOUT = "mujoco.rollout"   # the baseline's "backend" in the rows: MuJoCo C, no env

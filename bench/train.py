@@ -256,16 +256,17 @@ def _write(job, trainer, logs, failure, params, timing, out_dir) -> list[Path]:
     algo, _ = algos.parse_variant(spec)
     curves = {}
     for i, task in enumerate(job.tasks):
-      def get(key):
+      def get(key, mask_frozen=True):
         x = _stack(logs, lambda c: np.asarray(c[a]["tasks"][i][key]))[:, :updates].astype(float)
-        for s in np.flatnonzero(failure[:, a]):   # a frozen seed has no curve from its failure on
-          x[s, failure[s, a] - 1:] = np.nan
+        if mask_frozen:   # a frozen seed has no curve from its failure on
+          for s in np.flatnonzero(failure[:, a]):
+            x[s, failure[s, a] - 1:] = np.nan
         return x
       ends, ret = _bin(get("return"), CURVE_POINTS)
       _, succ = _bin(get("success"), CURVE_POINTS)
       # Every transition taken, the frozen seed's update that tripped the guard included (after
       # it, its worlds take none).
-      steps = float(_stack(logs, lambda c: np.asarray(c[a]["tasks"][i]["steps"]))[:, :updates].sum())
+      steps = float(get("steps", mask_frozen=False).sum())
       total_steps += steps
       curves[task] = {"episodes": (ends * cfg.num_envs).tolist(),
                       "return": _json_curve(ret), "success": _json_curve(succ),

@@ -85,6 +85,12 @@ def finite(action) -> jax.Array:
   return jnp.isfinite(jnp.asarray(action)).all()
 
 
+def within_maxval(qpos: jax.Array, qvel: jax.Array) -> jax.Array:
+  """Whether a physics state is sound: every value finite and within MuJoCo's mjMAXVAL, beyond
+  which MuJoCo C calls it diverged. Vmap it for a batch of worlds."""
+  return (jnp.abs(qpos) <= mujoco.mjMAXVAL).all() & (jnp.abs(qvel) <= mujoco.mjMAXVAL).all()
+
+
 def advance(task: TaskSpec, state: State, pipeline_state, qpos: jax.Array, qvel: jax.Array,
             time_limit: bool = True, action_finite: jax.Array | bool = True) -> State:
   """The State after one control step whose physics ended at (qpos, qvel); without `time_limit`
@@ -92,8 +98,7 @@ def advance(task: TaskSpec, state: State, pipeline_state, qpos: jax.Array, qvel:
   reward, success, distance = task.reward(qpos, qvel)
   elapsed = state.info["elapsed"] + 1
   out_of_time = (elapsed >= task.episode_length) & time_limit
-  nonfinite = ~((jnp.abs(qpos) <= mujoco.mjMAXVAL).all() & (jnp.abs(qvel) <= mujoco.mjMAXVAL).all()
-                & action_finite)
+  nonfinite = ~(within_maxval(qpos, qvel) & action_finite)
   done = success | out_of_time
   # Restart the count at an episode's end, as Brax's EpisodeWrapper does with its own: its
   # AutoResetWrapper restores pipeline_state and obs but leaves info as it is.
