@@ -165,10 +165,19 @@ def mergeable_rows(path: Path, kind: str, here: dict) -> list[dict]:
   if not path.exists():
     return []
   old = load_json(path, kind)
-  if (old.get("device"), old.get("versions")) != (here["device"], here["versions"]) or "relabelled" in old:
+  if (old.get("device") != here["device"] or not same_versions(old.get("versions") or {}, here["versions"])
+      or "relabelled" in old):
     return []
   return [{**r, "command": r.get("command", old.get("command")), "source": r.get("source", _source_of(old))}
           for r in old["rows"]]
+
+
+def same_versions(a: dict[str, str], b: dict[str, str]) -> bool:
+  """Whether two environments agree on every package both have. A package only one of them has is
+  one that no row of a backend's file can need (the other environment measured that backend
+  without it): the GPU machine gets warp-lang only for the warp backends, and `mjx` measured with
+  or without it is the same code."""
+  return all(a[name] == b[name] for name in a.keys() & b.keys())
 
 
 def _source_of(doc: dict) -> str:

@@ -220,7 +220,7 @@ def test_plots_are_written(root, capsys):
 
 def test_speed_points_merge_over_calls(tmp_path, monkeypatch, capsys):
   """A matrix filled in over several calls: a later call adds its points, replaces the ones it
-  re-measures, and keeps nothing measured under other package versions."""
+  re-measures, and keeps nothing measured under other versions of a package both calls had."""
   from bench import speed
   path = tmp_path / "mjx.json"
   point = lambda task, batch, v: {"task": task, "batch": batch, "backend": "mjx", "env_steps_per_s": v}
@@ -239,6 +239,11 @@ def test_speed_points_merge_over_calls(tmp_path, monkeypatch, capsys):
   assert [r["source"] for r in results.load_json(path, "speed")["rows"]] == [
       results.source_hash(), "0123456789ab", "0123456789ab"]
   real = results.versions
+  # A package installed for one call and not for the other (no row of a backend's file needed it)
+  # changes nothing: the GPU machine gets warp-lang only for the warp backends.
+  monkeypatch.setattr(results, "versions", lambda: {**real(), "not-installed-before": "1.0"})
+  speed.write_merged(path, [point("reacher-4", 8, 7.0)], complete=True)
+  assert len(results.load_json(path, "speed")["rows"]) == 4
   monkeypatch.setattr(results, "versions", lambda: {**real(), "mujoco": "other"})
   capsys.readouterr()
   # The first write of a call (a partial one) replaces the file, and says so then, once.
