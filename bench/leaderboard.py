@@ -634,8 +634,8 @@ def in_progress(root: Path) -> list[str]:
     # Checkpoints from before updates were recorded count chunks (of the default size).
     done = meta.get("updates_done", meta["chunks_done"] * algos.Config().chunk)
     of = f" of {meta['updates']}" if "updates" in meta else ""
-    lines.append(f"- `{meta['run_id']}`: update {done}{of}, {meta['wall_s'] / 3600:.1f} h of training over "
-                 f"{meta.get('sessions', 1)} session(s) on {', '.join(sorted(set(meta.get('cards', ['cards not recorded']))))} "
+    lines.append(f"- `{meta['run_id']}`: update {done}{of}, {meta['wall_s'] / 3600:.1f} h of training in "
+                 f"{meta.get('sessions', 1)} `bench train` process(es) on {', '.join(sorted(set(meta.get('cards', ['cards not recorded']))))} "
                  f"(`checkpoints/{path.name}`)")
   return lines
 

@@ -108,6 +108,7 @@ def train(job: Job, out_dir: Path = results.ROOT / "runs", checkpoint_dir: Path 
   compile_s = None
   # What a resumed checkpoint ran before. "sources" (results.source_hash) names the code where the
   # commit cannot (the GPU machine's copy has a stale .git); checkpoints before it lack it.
+  # A "session" is one `bench train` process of the run (a resume starts the next one).
   # "cards" names each session's device (results.device_name), one entry per session, since a
   # resumed run can move between cards (an H200 lease, then an H100) and the run's "device" is the
   # last session's alone; sessions from before it are "not recorded".
@@ -304,7 +305,7 @@ def _write(job, trainer, logs, failure, params, timing, out_dir) -> list[Path]:
   rate = (f"{timed / after:.3g} env-steps/s after it" if ran > 1 and after > 0
           else "one chunk only, no rate after compile")
   print(f"{total_steps:.3g} env steps (inside episodes, all algorithms, tasks and seeds) in "
-        f"{timing['wall_s']:.1f} s over {timing['sessions']} session(s); this session ran {ran} chunk(s), "
+        f"{timing['wall_s']:.1f} s in {timing['sessions']} process(es) (`--resume` joins them); this one ran {ran} chunk(s), "
         f"{compile_s:.1f} s of it the first with compile; {rate}")
   return paths
 

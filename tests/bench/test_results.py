@@ -159,7 +159,7 @@ def test_runs_in_progress_are_listed(root, capsys):
           "wall_s": 7200.0, "sessions": 2, "cards": ["cpu-2cores"]}
   checkpoint.save(root / "checkpoints" / "reacher_mjx_full_0.npz", {"w": np.zeros(2)}, [], meta)
   assert main(["leaderboard", "--results", str(root)]) == 0
-  line = ("- `reacher_mjx_full_0`: update 100 of 300, 2.0 h of training over 2 session(s) on cpu-2cores "
+  line = ("- `reacher_mjx_full_0`: update 100 of 300, 2.0 h of training in 2 `bench train` process(es) on cpu-2cores "
           "(`checkpoints/reacher_mjx_full_0.npz`)")
   assert line in (root / "LEADERBOARD.md").read_text().split("## Runs in progress")[1]
   assert line in (root / "REPRODUCTION.md").read_text().split("## Runs in progress")[1]
