@@ -21,6 +21,7 @@ import algos
 import envs
 from bench import results, speed
 from bench.cli import UsageError
+from envs.arm import FRAME_SKIP
 
 FINAL_FRACTION = 0.1
 BOOTSTRAP = 10000   # resamples; the expanded interval at 5 seeds reads the 0.1% and 99.9% points
@@ -524,8 +525,11 @@ def speed_targets(physics, recorded=()) -> list[str]:
   backend, task, batch, goal = WARP_TARGET
   hits = [(d, r) for d, r in physics if not d.get("reduced") and (r["backend"], r["task"], r["batch"]) == (backend, task, batch)]
   for d, r in hits:
+    # An env step is FRAME_SKIP physics steps: say so, since physics-only figures (FACTS.md's bare
+    # arm, mujoco_warp's own benchmarks) count physics steps.
     out.append(f"- `{backend}` at least {goal:.0e} env steps/s on {task} at B = {batch}: "
-               + (f"{r['env_steps_per_s']:.3g} on {d['device']}, {'met' if r['env_steps_per_s'] >= goal else 'not met'}."
+               + (f"{r['env_steps_per_s']:.3g} on {d['device']} ({FRAME_SKIP * r['env_steps_per_s']:.3g} physics "
+                  f"steps/s, {FRAME_SKIP} per env step), {'met' if r['env_steps_per_s'] >= goal else 'not met'}."
                   if r.get("valid") else f"NaN/Inf on {d['device']}, not a valid result."))
   if not hits:
     out.append(f"- `{backend}` at least {goal:.0e} env steps/s on {task} at B = {batch}: not measured.")

@@ -707,6 +707,9 @@ def test_speed_targets_name_the_points_they_could_not_be_checked_on():
   assert "warp on GPU X: NaN/Inf at reacher-2 (131072); not measured at grasp-4 (131072)." in lines
   assert "NaN/Inf on GPU X, not a valid result" in lines and "brax-spring" not in lines
   assert "mjx on GPU X: failed at grasp-3 (16384); not measured at " in lines
+  doc_ok = [(doc, ok("warp", "reacher-2", 131072, env_steps_per_s=4.5e7))]
+  assert ("4.5e+07 on GPU X (9e+07 physics steps/s, 2 per env step), not met."
+          in "\n".join(leaderboard.speed_targets(doc_ok, doc_ok)))
 
 
 def test_source_hash_names_the_code_on_any_copy(tmp_path):
