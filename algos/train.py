@@ -56,7 +56,10 @@ class Trainer:
   task_names: tuple[str, ...]
   backend: str = envs.DEFAULT_BACKEND
   # Seeds are split over this many local devices (a Mesh axis "seeds", shard_map): each device
-  # runs the same program on its share of the seeds, so the curves do not depend on it.
+  # runs the same program on its share of the seeds. The curves are the same bits on Reacher
+  # (tests/algos/test_sharding.py), not always to the last bit: on Grasp (mjx, one world, the
+  # four algorithms at 4 seeds on the CPU) 2 devices' returns differed from 1 device's in float32's
+  # last place (up to 4e-7 relative) from the second episode on, as XLA compiles another batch size.
   devices: int = 1
   # Step the tasks of one episode length in one scan (see _rollouts). The results are the same
   # bits either way; on 2 CPU cores separate scans ran 1.25x faster (the four algorithms on

@@ -37,7 +37,7 @@ class Job:
   backend: str
   seed: int = 0
   reduced: bool = False    # a --quick run: says so in its results
-  devices: int = 1         # local devices the seeds are split over (same curves for any count)
+  devices: int = 1         # local devices the seeds are split over (algos/train.py: Trainer.devices)
   share_world: bool = False   # a family's tasks stepped as one physics world (algos/train.py)
 
   @property

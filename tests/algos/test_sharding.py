@@ -1,4 +1,5 @@
-"""Seeds split over 4 (simulated) CPU devices give the same curves as on one device."""
+"""Seeds split over 4 (simulated) CPU devices give the same curves as on one device (on Reacher; algos/train.py
+says where the last bit can differ)."""
 
 import json
 import os
