@@ -111,8 +111,10 @@ def train(job: Job, out_dir: Path = results.ROOT / "runs", checkpoint_dir: Path 
   # A "session" is one `bench train` process of the run (a resume starts the next one).
   # "cards" names each session's device (results.device_name), one entry per session, since a
   # resumed run can move between cards (an H200 lease, then an H100) and the run's "device" is the
-  # last session's alone; sessions from before it are "not recorded".
-  earlier = {"wall_s": 0.0, "sessions": 0, "commits": [], "sources": [], "cards": []}
+  # last session's alone; sessions from before it are "not recorded". "session_devices" counts
+  # each session's devices (--devices) the same way: a resume may split the seeds otherwise, and
+  # on contact tasks that can change float32's last bit (algos/train.py: Trainer.devices).
+  earlier = {"wall_s": 0.0, "sessions": 0, "commits": [], "sources": [], "cards": [], "session_devices": []}
   version = results.code_version()
   commit, source = version["commit"], version["source"]
   # What the run's bits depend on besides the code: a resume under other packages or on another
@@ -147,8 +149,9 @@ def train(job: Job, out_dir: Path = results.ROOT / "runs", checkpoint_dir: Path 
   resumed_at = len(logs)
   commits = list(dict.fromkeys(earlier["commits"] + [commit]))
   sources = list(dict.fromkeys(earlier["sources"] + [source]))
-  cards = (["not recorded"] * (earlier["sessions"] - len(earlier["cards"])) + earlier["cards"]
-           + [results.device_name()])
+  def per_session(key, now):   # earlier sessions' entries, "not recorded" where they predate `key`
+    return ["not recorded"] * (earlier["sessions"] - len(earlier[key])) + earlier[key] + [now]
+  cards, session_devices = per_session("cards", results.device_name()), per_session("session_devices", job.devices)
   bar = _progress_bar(job, total=n_chunks * chunk, initial=len(logs) * chunk, enabled=progress)
   while len(logs) < n_chunks:
     t0 = time.perf_counter()
@@ -162,7 +165,8 @@ def train(job: Job, out_dir: Path = results.ROOT / "runs", checkpoint_dir: Path 
     if len(logs) < n_chunks:   # every run can be resumed after a kill (--resume)
       checkpoint.save(ckpt, state, logs, {"chunks_done": len(logs), "run_id": job.run_id, "commits": commits,
                                           "updates_done": len(logs) * chunk, "updates": n_chunks * chunk,
-                                          "sources": sources, "cards": cards, "sessions": earlier["sessions"] + 1,
+                                          "sources": sources, "cards": cards, "session_devices": session_devices,
+                                          "sessions": earlier["sessions"] + 1,
                                           "last_source": source, "last_commit": commit, "software": software,
                                           "wall_s": earlier["wall_s"] + time.perf_counter() - started})
   bar.close()
@@ -173,7 +177,7 @@ def train(job: Job, out_dir: Path = results.ROOT / "runs", checkpoint_dir: Path 
   timing = {"wall_s": round(earlier["wall_s"] + session, 2), "sessions": earlier["sessions"] + 1,
             "this_session_s": round(session, 2), "chunks_this_session": len(logs) - resumed_at,
             "first_chunk_with_compile_s": round(compile_s or 0.0, 2), "commits": commits,
-            "sources": sources, "cards": cards}
+            "sources": sources, "cards": cards, "session_devices": session_devices}
   paths = _write(job, trainer, logs, failure, state.params, timing, out_dir)
   for path in paths:
     print(f"wrote {path}")

@@ -16,12 +16,15 @@ ARGS = ["-m", "bench", "train", "--algo", "a2c", "--tasks", "reacher-2",
         "--backend", "mujoco", "--seeds", "2", "--episodes", "24", "--no-progress"]
 
 
-def train(out: Path, *extra) -> subprocess.Popen:
+def train(out: Path, *extra, devices: int = 1) -> subprocess.Popen:
   config = out.parent / "config.json"
   config.write_text(json.dumps({"chunk": 2}))   # a checkpoint every 2 updates
-  return subprocess.Popen([sys.executable, *ARGS, "--config", str(config), "--out", str(out), *extra],
-                          stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
-                          env={**os.environ, "JAX_PLATFORMS": "cpu"})
+  env = {**os.environ, "JAX_PLATFORMS": "cpu"}
+  if devices > 1:   # the seeds split over simulated CPU devices
+    env["XLA_FLAGS"] = f"--xla_force_host_platform_device_count={devices}"
+  return subprocess.Popen([sys.executable, *ARGS, "--config", str(config), "--out", str(out), *extra,
+                           "--devices", str(devices)],
+                          stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=env)
 
 
 def curves(out: Path) -> dict:
@@ -67,8 +70,9 @@ def test_sigkill_then_resume_gives_the_same_curves(tmp_path):
   # named each session's card ("cards") and the last session's code ("last_source"): the resumed
   # run says so and records both.
   assert meta["cards"] == [results.device_name()] * meta["sessions"]
+  assert meta["session_devices"] == [1] * meta["sessions"]
   assert meta["last_source"] == results.source_hash() and meta["software"]["platform"] == "cpu"
-  for key in ("cards", "last_source", "last_commit", "state_paths", "log_paths"):   # as the committed ones
+  for key in ("cards", "session_devices", "last_source", "last_commit", "state_paths", "log_paths"):   # as the committed ones
     del meta[key]
   meta = {**meta, "sources": ["0123456789ab"], "software": {**meta["software"], "jax": "0.0.1"}}
   with open(ckpt, "wb") as f:
@@ -86,6 +90,7 @@ def test_sigkill_then_resume_gives_the_same_curves(tmp_path):
   assert 0 < timing["chunks_this_session"] < 12 and len(timing["commits"]) == 1
   assert timing["sources"] == ["0123456789ab", results.source_hash()]
   assert timing["cards"] == ["not recorded", results.device_name()]
+  assert timing["session_devices"] == ["not recorded", 1]
 
   # Resuming a finished run (as `bench run --resume` does for every family) trains nothing again.
   before = {p: p.stat().st_mtime_ns for p in killed.glob("*.json")}
@@ -95,12 +100,15 @@ def test_sigkill_then_resume_gives_the_same_curves(tmp_path):
   assert {p: p.stat().st_mtime_ns for p in killed.glob("*.json")} == before
 
   # A checkpoint beside finished results (a newer run of the same id cut short, or a kill between
-  # the results and the checkpoint's removal) is resumed, not taken for finished.
+  # the results and the checkpoint's removal) is resumed, not taken for finished; here with the
+  # seeds split over 2 devices, which the run records per session (the same bits on this task).
   ckpt.write_bytes(written)
-  proc = train(killed, "--checkpoint-dir", str(ckpts), "--resume")
+  proc = train(killed, "--checkpoint-dir", str(ckpts), "--resume", devices=2)
   out = proc.communicate(timeout=600)[0]
   assert proc.returncode == 0 and "resumed" in out and "finished already" not in out, out
   assert curves(killed) == curves(straight) and not ckpt.exists()
+  [timing] = [json.loads(p.read_text())["timing"] for p in killed.glob("*.json")]
+  assert timing["session_devices"] == [1, 2] and timing["devices"] == 2
 
 
 def test_a_checkpoint_that_does_not_fit_the_run_is_refused_in_words(tmp_path):
