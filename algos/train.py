@@ -282,8 +282,11 @@ def check_placement(backend: str, devices: int, seeds: int) -> None:
                      f"that shards: {', '.join(n for n, e in envs.backends.REGISTRY.items() if not e.one_device)}")
   available = jax.local_devices()
   if devices < 1 or devices > len(available):
+    # XLA sees a CPU as one device whatever its cores; the flag splits it (it is read at JAX's start).
+    hint = (f", or start python with XLA_FLAGS=--xla_force_host_platform_device_count={devices} "
+            f"to split this CPU into {devices}" if available[0].platform == "cpu" else "")
     raise ValueError(f"--devices {devices}: this host has {len(available)} "
-                     f"{available[0].platform} device(s); choose 1 to {len(available)}")
+                     f"{available[0].platform} device(s); choose 1 to {len(available)}{hint}")
   if seeds % devices:
     raise ValueError(f"{seeds} seeds do not split evenly over {devices} devices; use a multiple of {devices}")
 

@@ -46,7 +46,8 @@ BAD = [
     (["speed", "--seeds", "2", "--together"], "--seeds, --together apply only with --train; leave them out"),
     (["speed", "--train", "--tasks", "reacher-2"], "--tasks applies without --train; leave it out"),
     (["train", "--tasks", ","], "names no task; valid tasks: reacher-2"),
-    (["train", "--devices", "2", "--seeds", "3"], "--devices 2: this host has 1 cpu device(s)"),
+    (["train", "--devices", "2", "--seeds", "3"], "--devices 2: this host has 1 cpu device(s); choose 1 to 1, "
+                                                  "or start python with XLA_FLAGS=--xla_force_host_platform_device_count=2"),
     (["run", "--devices", "2"], "--devices 2: this host has 1 cpu device(s)"),   # before any speed point
     (["train", "--seed", "99999999999999999999"], "--seed: must be an integer in [0, 2**32)"),
     (["train", "--seed", "-1"], "--seed: must be an integer in [0, 2**32)"),
