@@ -37,7 +37,9 @@ def make(mj_model, frame_skip: int) -> Physics:
   # and any older wrapper's Stream.__del__ erases that entry. An older wrapper freed late (by the
   # garbage collector, between the new wrapper's registration and the capture) leaves the live one
   # unknown. Collecting here, outside any traced call, frees such wrappers at a safe moment. A likely
-  # cause, read from Warp's source, not yet confirmed on the GPU.
+  # cause, read from Warp's source. With this collect in place, Insert and Grasp then ran on an H100
+  # at every batch (2026-12-22), but each task in its own process, so the one-process case that
+  # failed is not yet run again.
   gc.collect()
 
   model = mjx.put_model(mj_model, impl="warp")
