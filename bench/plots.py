@@ -201,7 +201,8 @@ def speed(docs: list[dict], out: Path) -> list[Path]:
   for family in sorted({k[0] for k in series}):
     # One panel per device: a card's and a CPU's speeds differ by orders of magnitude.
     devices = sorted({k[1] for k in series if k[0] == family})
-    fig, axes = plt.subplots(1, len(devices), figsize=(6.5 * len(devices), 4.5), squeeze=False)
+    fig, axes = plt.subplots(1, len(devices), figsize=(8.5 * len(devices), 4.5), squeeze=False,
+                             gridspec_kw={"wspace": 0.55})
     # One colour per backend (the comparison), one line style per link count.
     backends = sorted({k[2] for k in series if k[0] == family})
     # The same colour for a backend in every family's figure: registry order, then the rest.
@@ -230,7 +231,8 @@ def speed(docs: list[dict], out: Path) -> list[Path]:
       ax.set_ylabel("env steps/s (20 ms control steps)")
       ax.set_title(f"{family} on {device} (open black: MuJoCo C baseline; x: NaN/Inf, not valid)", fontsize=9)
       ax.grid(alpha=0.3, which="both")
-      ax.legend(fontsize=7)
+      # Beside the panel, not on it: with every backend and link count the legend is as tall as the data.
+      ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0)
     paths.append(_save(fig, out / f"speed_{family}.png"))
   return paths
 
