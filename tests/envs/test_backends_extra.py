@@ -192,3 +192,22 @@ def test_brax_maximal_pipelines_refuse(pipeline, task):
   with pytest.raises(ValueError, match=f"{task}: the {backend} backend cannot express .*joint damping"
                                         f".*joint armature"):
     envs.make(task, backend=backend)
+
+
+
+# --- the 3- and 4-link arms on the backends the tests above run on 2-link arms only --------------
+# (mujoco, mjx and warp run all nine tasks under jit and vmap in test_parity.py and test_world.py)
+
+LONGER_ARMS = [t for t in envs.TASKS if t not in TASKS]
+
+
+@pytest.mark.parametrize("backend,task", [pytest.param(b, t, marks=needs(b))
+                                          for b in ("mjx-warp", "brax-generalized") for t in LONGER_ARMS])
+def test_longer_arms_reset_and_step_under_jit_and_vmap(backend, task):
+  env = envs.make(task, backend=backend)
+  keys = jax.random.split(jax.random.key(1), 2)
+  actions = jnp.tile(jnp.linspace(-0.5, 0.5, env.action_size), (2, 3, 1))      # [world, step, action]
+  states = jax.jit(jax.vmap(lambda key, a: rollout(env, env.reset(key), a)))(keys, actions)
+  assert states.obs.shape == (2, 3, env.observation_size)
+  assert states.reward.shape == states.done.shape == (2, 3)
+  assert np.isfinite(np.asarray(states.obs)).all() and np.isfinite(np.asarray(states.reward)).all()
