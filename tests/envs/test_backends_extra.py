@@ -194,7 +194,6 @@ def test_brax_maximal_pipelines_refuse(pipeline, task):
     envs.make(task, backend=backend)
 
 
-
 # --- the 3- and 4-link arms on the backends the tests above run on 2-link arms only --------------
 # (mujoco, mjx and warp run all nine tasks under jit and vmap in test_parity.py and test_world.py)
 
