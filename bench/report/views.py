@@ -1,0 +1,183 @@
+"""Runs grouped as the report reads them: per backend and protocol, the scores of each task and
+algorithm; the claims judged on them; the cross-backend rank agreement. Records and numbers only:
+markdown.py turns them into text."""
+
+from __future__ import annotations
+
+import dataclasses
+import itertools
+from collections import defaultdict
+
+import numpy as np
+
+from bench.report import claims as claims_lib
+from bench.report import labels, stats
+from bench.report.protocol import Protocol
+from bench.report.record import Run, Scores, scores
+
+
+def full(runs) -> list[Run]:
+  return [r for r in runs if not r.reduced]
+
+
+def by_protocol(runs, backend: str, kind: str, label: bool = False) -> dict[Protocol, dict[tuple[str, str], Scores]]:
+  """{protocol: {(task, algo label): Scores}} over one backend's full runs of one protocol kind at
+  their algorithm's defaults, the most faithful protocol first. `backend` is the raw backend
+  (one-world runs are another protocol of it) or, with label=True, the backend label. Of two runs
+  of one algorithm and protocol, the one of the largest run id (an arbitrary but fixed choice)."""
+  chosen = [r for r in full(runs) if r.at_defaults and r.protocol.kind == kind
+            and (r.backend_label if label else r.backend) == backend]
+  out: dict = {}
+  for run in sorted(chosen, key=lambda r: (r.protocol.faithfulness(), r.run_id)):
+    for task in run.tasks:
+      out.setdefault(run.protocol, {})[(task, run.label)] = scores(run, task)
+  return dict(sorted(out.items(), key=lambda kv: kv[0].faithfulness()))
+
+
+def kinds(runs) -> list[str]:
+  from bench.report.protocol import KINDS
+  return [k for k in KINDS if any(r.protocol.kind == k for r in full(runs))]
+
+
+def backends(runs, label: bool = False) -> list[str]:
+  return sorted({(r.backend_label if label else r.backend) for r in full(runs) if r.at_defaults})
+
+
+@dataclasses.dataclass(frozen=True)
+class Judged:
+  claim: claims_lib.Claim
+  protocol: Protocol | None     # the protocol judged on (None: not measured)
+  outcome: claims_lib.Outcome
+  cards: str
+
+
+def judge(runs, backend: str, kind: str) -> list[Judged]:
+  """Every claim on one backend and protocol kind, each on the most faithful protocol that has all
+  the runs it needs."""
+  indexes = by_protocol(runs, backend, kind)
+  out = []
+  for claim in claims_lib.CLAIMS:
+    found = None
+    for protocol, idx in indexes.items():
+      outcome = claim(lambda task, algo, idx=idx: idx.get((task, algo)))
+      if outcome.verdict != claims_lib.UNMEASURED:
+        cards = ", ".join(sorted({s.run.cards_label for s in idx.values() if s.run.family == claim.family}))
+        found = Judged(claim, protocol, outcome, cards)
+        break
+    out.append(found or Judged(claim, None, claims_lib.Outcome(claims_lib.UNMEASURED), ""))
+  return out
+
+
+def headline(runs, backend_label: str, kind: str) -> dict[tuple[str, str], Scores]:
+  """{(algo label, task): Scores} on one backend label: each cell from the most faithful protocol
+  at the study budget that has it."""
+  cells: dict = {}
+  for protocol, idx in by_protocol(runs, backend_label, kind, label=True).items():
+    if not protocol.study_budget and kind == "paper":
+      continue
+    for (task, algo), s in idx.items():
+      cells.setdefault((algo, task), s)
+  return cells
+
+
+# --- across backends --------------------------------------------------------------------------------
+
+@dataclasses.dataclass(frozen=True)
+class Agreement:
+  """Do two backends rank the algorithms of one task alike?"""
+  task: str
+  protocol: tuple            # Protocol.group() of both
+  backends: tuple[str, str]
+  algos: tuple[str, ...]
+  tau: float
+  lo: float
+  hi: float
+  resolved: tuple            # (pair, "agree" | "swap") for pairs resolved on both backends
+  unresolved: int            # pairs not resolved on one backend or both
+
+
+def ranked(runs) -> dict[tuple, dict[str, dict[str, Scores]]]:
+  """{(task, protocol group): {backend label: {algo: Scores}}} over the paper's four at their defaults,
+  of several runs the most seeded."""
+  groups: dict = defaultdict(lambda: defaultdict(dict))
+  chosen = [r for r in full(runs) if r.at_defaults and not labels.is_reference(r.algo)]
+  for run in sorted(chosen, key=lambda r: (-r.protocol.seeds, r.run_id)):
+    for task in run.tasks:
+      groups[(task, run.protocol.group())][run.backend_label].setdefault(run.label, scores(run, task))
+  return groups
+
+
+def resolved(x: Scores, y: Scores) -> int:
+  """+1 / -1 where x's final success is above / below y's with a 95% CI that excludes 0, at a seed
+  count that resolves 95%; 0 otherwise."""
+  terms = [x.term(1, "success"), y.term(-1, "success")]
+  _, lo, hi = stats.contrast_ci(terms)
+  if not stats.resolves(stats.smallest_sample(terms), 0.05):
+    return 0
+  return 1 if lo > 0 else -1 if hi < 0 else 0
+
+
+def agreements(runs) -> list[Agreement]:
+  out = []
+  for (task, group), by_backend in sorted(ranked(runs).items()):
+    complete = {b: a for b, a in sorted(by_backend.items()) if len(a) >= 2}
+    for b1, b2 in itertools.combinations(complete, 2):
+      common = tuple(sorted(set(complete[b1]) & set(complete[b2]), key=labels.algo_order))
+      if len(common) < 2:
+        continue
+      side = lambda b: [(complete[b][a].final_success, complete[b][a].success_ids) for a in common]
+      tau, lo, hi = stats.kendall_tau_ci(side(b1), side(b2))
+      res, unresolved = [], 0
+      for x, y in itertools.combinations(common, 2):
+        r1, r2 = (resolved(complete[b][x], complete[b][y]) for b in (b1, b2))
+        if r1 and r2:
+          res.append(((x, y), "agree" if r1 == r2 else "swap"))
+        else:
+          unresolved += 1
+      out.append(Agreement(task, group, (b1, b2), common, tau, lo, hi, tuple(res), unresolved))
+  return out
+
+
+# --- rliable's probability of improvement, per family --------------------------------------------
+
+@dataclasses.dataclass(frozen=True)
+class Improvement:
+  family: str
+  backend: str
+  protocol: Protocol
+  baseline: str
+  score: str
+  estimate: float
+  lo: float
+  hi: float
+
+
+def improvements(runs, subject: str = "mtac") -> list[Improvement]:
+  """P(MT-AC's final score > a baseline's), per family, backend label and protocol with all three
+  tasks of both; on final return where no algorithm reaches claims.SUCCESS_FLOOR (claims.basis)."""
+  out = []
+  for backend in backends(runs, label=True):
+    for kind in kinds(runs):
+      for protocol, idx in by_protocol(runs, backend, kind, label=True).items():
+        for family in sorted({t.rsplit("-", 1)[0] for t, _ in idx}, key=labels.family_order):
+          tasks = sorted({t for t, _ in idx if t.rsplit("-", 1)[0] == family})
+          if not all((t, subject) in idx for t in tasks):
+            continue
+          score = claims_lib.basis([s for (t, _), s in idx.items() if t in tasks])
+          for base, _ in claims_lib.BASELINES:
+            if all((t, base) in idx for t in tasks):
+              est, lo, hi = stats.probability_of_improvement_ci(
+                  [(idx[(t, subject)].per_seed(score), idx[(t, base)].per_seed(score)) for t in tasks])
+              out.append(Improvement(family, backend, protocol, base, score, est, lo, hi))
+  return out
+
+
+def profile_scores(runs, backend: str, family: str) -> dict[str, np.ndarray]:
+  """{algo: final success of every seed of every task of the family} on one backend label, the
+  most faithful paper-protocol runs (performance profiles)."""
+  cells = headline(runs, backend, "paper")
+  out: dict = defaultdict(list)
+  for (algo, task), s in sorted(cells.items()):
+    if task.rsplit("-", 1)[0] == family:
+      out[algo].append(s.final_success)
+  return {a: np.concatenate(v) for a, v in sorted(out.items(), key=lambda kv: labels.algo_order(kv[0]))}

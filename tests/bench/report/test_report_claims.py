@@ -1,0 +1,124 @@
+"""bench/report/claims.py and views.py: verdicts, protocols and agreement, on records and numbers."""
+
+import numpy as np
+import pytest
+
+from bench.report import claims, stats, views
+from bench.report.record import Run
+from report_fakes import fake_run
+
+FOUR = ("a2c", "mtac", "distral-1col", "distral-2col")
+
+
+def runs_of(levels, family="reacher", seeds=8, **kw):
+  return [Run.from_doc(fake_run(a, seeds=seeds, level=l, family=family, run_id=f"{a}_{family}_{kw.get('backend', 'mjx')}", **kw))
+          for a, l in levels.items()]
+
+
+def verdicts(runs, backend="mjx", kind="paper"):
+  return {j.claim.key: j for j in views.judge(runs, backend, kind)}
+
+
+def test_verdicts_follow_the_confidence_interval_of_each_difference():
+  apart, noisy = [0.9, 0.8, 0.85, 0.9, 0.8, 0.85], [0.0, 1.0, 0.0, 1.0, 0.0, 1.0]
+  low = [0.1, 0.2, 0.15, 0.1, 0.2, 0.15]
+  v = lambda parts: claims.judge_parts(parts)[1]
+  assert v([("x", [(1, apart), (-1, low)], "greater")]) == claims.HOLDS
+  assert v([("x", [(1, low), (-1, apart)], "greater")]) == claims.FAILS
+  assert v([("x", [(1, noisy), (-1, [0.45] * 6)], "greater")]) == claims.UNSETTLED
+  assert v([("x", [(1, [0.51]), (-1, [0.5])], "greater")]) == claims.UNSETTLED   # one seed: no verdict
+  same = [0.5, 0.52, 0.48, 0.5, 0.51, 0.49]
+  assert v([("x", [(1, same), (-1, [0.5] * 6)], ("not_worse", 0.05))]) == claims.HOLDS
+  assert v([("x", [(1, low), (-1, apart)], ("not_worse", 0.05))]) == claims.FAILS
+
+
+def test_five_seeds_cannot_settle_95_percent_and_bonferroni_guards_many_parts():
+  five = [0.3, 0.35, 0.4, 0.3, 0.35]
+  parts, verdict = claims.judge_parts([("x", [(1, five)], "greater")])
+  assert verdict == claims.UNSETTLED and "cannot resolve 95%" in parts[0].note
+  rng = np.random.default_rng(0)
+  up = [("x", [(1, rng.normal(1.0, 0.1, 20)), (-1, np.zeros(20))], "greater")] * 5
+  below = rng.normal(0, 1, 20)
+  below = below - below.mean() - 0.40
+  _, _, hi = stats.contrast_ci([(1, below)])
+  _, _, hi6 = stats.contrast_ci([(1, below)], alpha=0.05 / 6)
+  assert hi < 0 < hi6
+  assert claims.judge_parts(up + [("y", [(1, below)], "greater")])[1] == claims.UNSETTLED
+  assert claims.judge_parts(up + [("y", [(1, below - 1)], "greater")])[1] == claims.FAILS
+
+
+def test_the_reacher_headline_holds_on_all_nine_comparisons():
+  got = verdicts(runs_of({"mtac": 0.9, "a2c": 0.6, "distral-1col": 0.2, "distral-2col": 0.25}))
+  headline = got["reacher-faster"].outcome
+  assert headline.verdict == claims.HOLDS and [p.state for p in headline.parts] == ["borne out"] * 9
+  assert got["reacher-distral"].outcome.verdict == claims.HOLDS
+  assert got["insert-faster"].outcome.verdict == claims.UNMEASURED and got["insert-faster"].protocol is None
+
+
+def test_reacher_2_speed_needs_distral_2col_to_have_learned():
+  docs = [fake_run(a, level=l, points=200, config={"seeds": 4, "episodes": 3000})
+          for a, l in (("mtac", 0.5), ("a2c", 0.3), ("distral-1col", 0.3), ("distral-2col", 0.0))]
+  for d in docs:
+    d["curves"] = {t: {**c, "episodes": list(range(15, 3001, 15))} for t, c in d["curves"].items()}
+  out = verdicts([Run.from_doc(d) for d in docs])["reacher2-speed"].outcome
+  assert out.verdict == claims.FAILS and "has not learned by then" in out.levels
+
+
+def test_insert_faster_and_a_gain_that_grows_with_links():
+  docs = {a: fake_run(a, seeds=8, level=l, family="insert", run_id=a) for a, l in
+          (("a2c", 0.3), ("distral-1col", 0.1), ("distral-2col", 0.1), ("mtac", 0.8))}
+  docs["mtac"]["curves"]["insert-2"] = docs["a2c"]["curves"]["insert-2"]   # a tie at 2 links
+  got = verdicts([Run.from_doc(d) for d in docs.values()])
+  faster = got["insert-faster"].outcome
+  assert faster.parts[0].estimate == 0 and faster.parts[0].state == "within noise"
+  assert sum(p.state == "borne out" for p in faster.parts) == 8 and faster.verdict == claims.UNSETTLED
+  assert got["insert-links"].outcome.verdict == claims.HOLDS
+
+
+def test_grasp_is_judged_on_return_when_no_algorithm_succeeds():
+  rets = {"a2c": -40.0, "mtac": -20.0, "distral-1col": -60.0, "distral-2col": -60.0}
+  runs = [Run.from_doc(fake_run(a, level=0.0, family="grasp", ret=r, run_id=a)) for a, r in rets.items()]
+  out = verdicts(runs)["grasp-transfer"].outcome
+  assert "final return" in out.levels and out.verdict == claims.HOLDS
+  assert 15 < out.parts[2].estimate < 25   # grasp-4 MT-AC minus A2C, about +20
+
+
+def test_a_claim_compares_runs_of_one_protocol_the_most_faithful_first():
+  runs = [Run.from_doc(fake_run("a2c", seeds=20, level=0.1, family="insert", run_id="a20", episodes_per_task=5000)),
+          Run.from_doc(fake_run("a2c", seeds=5, level=0.6, family="insert", run_id="a5", episodes_per_task=5000)),
+          Run.from_doc(fake_run("mtac", seeds=5, level=0.95, family="insert", run_id="m5", episodes_per_task=5000))]
+  j = verdicts(runs)["insert4-levels"]
+  assert j.outcome.verdict == claims.HOLDS and j.protocol.seeds == 5 and j.cards == "cpu-2cores"
+  # The paper's budget before more seeds.
+  paper = Run.from_doc(fake_run("a2c", seeds=5, run_id="p", episodes_per_task=3000))
+  short = Run.from_doc(fake_run("a2c", seeds=20, run_id="s", episodes_per_task=500))
+  for order in ([paper, short], [short, paper]):
+    first = next(iter(views.by_protocol(order, "mjx", "paper").values()))
+    assert first[("reacher-2", "a2c")].run.run_id == "p"
+
+
+def test_each_protocol_kind_is_judged_apart():
+  paper = runs_of({"mtac": 0.9, "a2c": 0.6, "distral-1col": 0.2, "distral-2col": 0.25}, seeds=10)
+  parallel = runs_of({"mtac": 0.2, "a2c": 0.6, "distral-1col": 0.7, "distral-2col": 0.7}, seeds=10,
+                     config={"protocol": "parallel", "num_envs": 16, "env_steps": 1000})
+  both = paper + parallel
+  assert views.kinds(both) == ["paper", "parallel"]
+  assert verdicts(both, kind="paper")["reacher-faster"].outcome.verdict == claims.HOLDS
+  assert verdicts(both, kind="parallel")["reacher-faster"].outcome.verdict == claims.FAILS
+
+
+def test_rank_agreement_across_backends():
+  levels = {"mtac": 0.9, "a2c": 0.5, "distral-1col": 0.2, "distral-2col": 0.3}
+  swapped = {"mtac": 0.5, "a2c": 0.9, "distral-1col": 0.2, "distral-2col": 0.3}
+  runs = runs_of(levels) + runs_of(swapped, backend="warp")
+  [a] = [a for a in views.agreements(runs) if a.task == "reacher-2"]
+  assert a.backends == ("mjx", "warp") and a.tau == pytest.approx(2 / 3)
+  assert (("a2c", "mtac"), "swap") in a.resolved and a.lo <= a.tau <= a.hi
+
+
+def test_probability_of_improvement_per_family_and_baseline():
+  runs = runs_of({"mtac": 0.9, "a2c": 0.5, "distral-1col": 0.9, "distral-2col": 0.3})
+  got = {i.baseline: i for i in views.improvements(runs)}
+  assert set(got) == {"a2c", "distral-1col", "distral-2col"}
+  assert got["a2c"].estimate > 0.95 and got["a2c"].score == "success"
+  assert 0.2 < got["distral-1col"].estimate < 0.8
