@@ -26,7 +26,9 @@ class ArmSpec:
   n_links: int
   reach: float = 0.4          # m, total length of all links
   link_radius: float = 0.008  # m, capsule radius
-  gear: float = 0.1           # N*m of torque at |ctrl| = 1
+  # N*m of torque at |ctrl| = 1: a top speed of about 6 rad/s against the damping (0.1 gave
+  # 2 rad/s, too slow for a scripted controller to finish inside the episodes: envs/README.md).
+  gear: float = 0.3
   damping: float = 0.05       # N*m*s/rad per joint
   # Rotor inertia; without it Brax's generalized pipeline goes NaN on these light links (FACTS.md).
   armature: float = 0.01      # kg*m^2

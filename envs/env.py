@@ -16,7 +16,9 @@ class LinkArmEnv(Env):
   """reset/step are pure and jit/vmap-able (the `mujoco` backend through a host callback).
 
   `done` is 1 on success or when `episode_length` control steps have passed (`info["elapsed"]`
-  counts them and restarts at 0 when done); in the latter case `info["truncation"]` is 1 as in
+  counts them and restarts at 0 when done; `info["streak"]` counts the steps in a row the task's
+  success condition has held, for a task that asks for several, `TaskSpec.success_steps`, and
+  restarts at 0 when done too); in the latter case `info["truncation"]` is 1 as in
   Brax's EpisodeWrapper, so a trainer can bootstrap through a time limit but not through a success.
   `metrics` holds `success`, `distance` and `nonfinite` (1 when the action holds a NaN or Inf, or
   the physics state a NaN, an Inf or a value beyond MuJoCo's mjMAXVAL, 1e10, where MuJoCo C
@@ -63,10 +65,10 @@ class LinkArmEnv(Env):
 # envs.world.SharedWorld (which steps several tasks' arms as one world).
 def start(task: TaskSpec, pipeline_state, qpos: jax.Array, qvel: jax.Array) -> State:
   """The State at reset, from the physics state and its (qpos, qvel)."""
-  _, _, distance = task.reward(qpos, qvel)
-  zero = jnp.zeros(())
+  _, _, distance, _ = task.reward(qpos, qvel)
+  zero, none = jnp.zeros(()), jnp.zeros((), jnp.int32)
   metrics = {"success": zero, "distance": distance, "nonfinite": zero}
-  info = {"elapsed": jnp.zeros((), jnp.int32), "truncation": zero}
+  info = {"elapsed": none, "streak": none, "truncation": zero}
   return State(pipeline_state, task.observe(qpos, qvel), zero, zero, metrics, info)
 
 
@@ -95,18 +97,18 @@ def advance(task: TaskSpec, state: State, pipeline_state, qpos: jax.Array, qvel:
             time_limit: bool = True, action_finite: jax.Array | bool = True) -> State:
   """The State after one control step whose physics ended at (qpos, qvel); without `time_limit`
   only a success ends the episode."""
-  reward, success, distance = task.reward(qpos, qvel)
+  reward, success, distance, streak = task.reward(qpos, qvel, state.info["streak"])
   elapsed = state.info["elapsed"] + 1
   out_of_time = (elapsed >= task.episode_length) & time_limit
   nonfinite = ~(within_maxval(qpos, qvel) & action_finite)
   done = success | out_of_time
   # Restart the count at an episode's end, as Brax's EpisodeWrapper does with its own: its
   # AutoResetWrapper restores pipeline_state and obs but leaves info as it is.
-  elapsed = jnp.where(done, 0, elapsed)
+  elapsed, streak = jnp.where(done, 0, elapsed), jnp.where(done, 0, streak)
   # Update, not replace, the dicts: Brax's wrappers keep their own entries in them.
   metrics = {**state.metrics, "success": success.astype(jnp.float32), "distance": distance,
              "nonfinite": nonfinite.astype(jnp.float32)}
-  info = {**state.info, "elapsed": elapsed,
+  info = {**state.info, "elapsed": elapsed, "streak": streak,
           "truncation": (out_of_time & ~success).astype(jnp.float32)}
   return state.replace(pipeline_state=pipeline_state, obs=task.observe(qpos, qvel),
                        reward=reward, done=done.astype(jnp.float32), metrics=metrics, info=info)

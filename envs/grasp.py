@@ -1,30 +1,36 @@
-"""grasp-N: close a two-finger gripper on a ball and carry it to a goal.
+"""grasp-N: grasp a ball between the fingers of a two-finger gripper, approaching it within
+APPROACH_TOLERANCE of the prescribed direction, and hold it there for a few control steps.
 
-The last link ends in a palm with two fingers 4 cm long pointing along the link: one fixed at
-local y = +2.5 cm and one on a slide joint (0 to 3 cm towards the other), driven by one extra
-motor (1 N at |ctrl| = 1). Open, the fingers leave 4 cm between them; the ball is 3 cm across,
-so it fits only when the gripper comes at it head on (the "appropriate approach angle").
-The ball (1.5 cm radius, about 14 g) slides in the plane on two slide joints with 0.5 N*s/m of
-damping, standing in for friction with the table; arm, palm and fingers collide with it.
+The paper: "the robot arm is required to grasp objects with an appropriate angle", with a reward
+proportional to the distance between the end effector and the target and +1 on success. Here the
+object is the target, and the task is that sentence and nothing more (revision 4; revisions 1-3
+also asked for the ball to be carried to a goal, which no learner ever solved: envs/README.md).
 
-At reset the arm points away from the ball: base angle uniform on [2pi/3, 4pi/3], other joints
-uniform on [-0.5, 0.5] rad; the gripper is open and the ball rests at (0.25, 0). Goal: (0, 0.25).
-Reward: -k * (|grip point - ball| + |ball - goal|) + 1 on success, where the grip point lies
-between the fingers, halfway along them. The paper charges only the distance to the target; with
-the ball-to-goal term alone an arm that never touches the ball gets the same return whatever it
-does (-70.7 over an episode), so the policy gradient has nothing to follow until a contact
-happens by chance. The reach term is linkarm's stated deviation (results/REPRODUCTION.md). Success: the ball is within 3 cm of the goal and held,
-that is between the fingers where they are (0 < local x < 4.5 cm in the palm's frame, local y
-between the sliding finger's axis and the fixed finger's) with the sliding finger closed to within
-1 mm of touching a ball pressed against the other finger: 9 of the 10 mm of travel that close the
-4 cm gap on the 3 cm ball (revision 3. Revision 1 asked for 5 mm, which a ball merely lying in the
-open gripper's mouth, pushed by the palm, also passed; revision 2 took "between" as the open
-gripper's band, |local y| < 2.5 cm, which a ball pushed along the outside of the closed finger
-also passed).
-Every joint has the arms' 0.01 armature (envs/arm.py), the ball's and the finger's slides too:
-the ball accelerates under a push as a 24 g body would.
-Extras: ball (x, y), ball velocity (vx, vy),
-fingertip-to-ball (dx, dy), finger slide position and velocity.
+The gripper: the last link ends in a palm with two fingers 4 cm long pointing along the link, one
+fixed at local y = +3 cm and one on a slide joint (0 to 4 cm towards the other) driven by one
+extra motor (1 N at |ctrl| = 1, which closes it in 2-3 control steps). Open, the fingers leave
+5 cm between them for the 3 cm ball: 1 cm of slack on either side.
+The ball (1.5 cm radius, about 14 g) rests at BALL_START = (0.36, 0), 90% of the arm's reach. It
+slides in the plane on two slide joints with 2 N*s/m of damping, standing in for friction with the
+table: a brush with the arm moves it a few mm, not out of reach. Arm, palm and fingers collide
+with it. Every joint has the arms' armature (envs/arm.py), the ball's and the finger's slides too.
+
+The effector is the grip point, halfway along the fingers on the link's axis; the target is the
+ball where it is (`goal`), so reward = -k * |grip point - ball| + 1 on success, the paper's.
+The prescribed direction is radial: the gripper's heading (its last link's) must lie within
+APPROACH_TOLERANCE of the ray from the base through the ball. At 0.36 m the 2-link arm's two grasps
+come at 29-32 degrees off that ray (its heading is fixed by the elbow), inside the 35 degrees; the
+3- and 4-link arms could grasp at up to 42 and 51 degrees, which does not count.
+Success: the ball held, i.e. between the fingers where they are (0 < local x < 4.5 cm in the palm's
+frame, local y between the sliding finger's axis and the fixed finger's) with the sliding finger
+closed to within 1 mm of touching a ball pressed against the other finger, and the heading within
+the tolerance, on HOLD_STEPS control steps in a row (`success_steps`; the env counts them).
+
+At reset the arm points away from the ball (base angle uniform on [2pi/3, 4pi/3], other joints
+uniform on [-0.5, 0.5] rad), the gripper is open and the ball at rest at BALL_START: no start is
+held (the gripper is open), so none is inside the success region.
+Extras: ball velocity (vx, vy), finger slide position and velocity; the observation's target and
+tip-to-target vector are the ball's.
 """
 
 from __future__ import annotations
@@ -37,31 +43,37 @@ import jax.numpy as jnp
 from envs.arm import scene
 from envs.task import TaskSpec, register_family
 
-BALL_START = (0.25, 0.0)
-BALL_RADIUS = 0.015
-HALF_WIDTH = 0.025     # m, finger offset from the link's axis
-FINGER_LENGTH = 0.04
-FINGER_RADIUS = 0.005
-FINGER_TRAVEL = 0.03
+BALL_START = (0.36, 0.0)   # m
+BALL_RADIUS = 0.015        # m
+BALL_DAMPING = 2.0         # N*s/m on each of the ball's slides: the table's friction
+HALF_WIDTH = 0.03          # m, finger offset from the link's axis
+FINGER_LENGTH = 0.04       # m
+FINGER_RADIUS = 0.005      # m
+FINGER_TRAVEL = 0.04       # m
+FINGER_GEAR = 1.0          # N at |ctrl| = 1
 # Finger travel at which the fingers touch both sides of the ball, less 1 mm: what counts as holding.
 HOLD_CLOSURE = 2 * (HALF_WIDTH - FINGER_RADIUS) - 2 * BALL_RADIUS - 0.001
+APPROACH_TOLERANCE = 35 / 180 * 3.141592653589793   # rad, either side of the radial direction
+HOLD_STEPS = 3             # control steps in a row the ball must be held
 
 
 @register_family("grasp")
 @dataclasses.dataclass(frozen=True)
 class GraspSpec(TaskSpec):
-  episode_length: int = 200
-  success_radius: float = 0.03
-  n_extras = 8
+  episode_length: int = 120
+  n_extras = 4
   study_episodes = 5000   # the paper's budget for this family
   n_extra_actions = 1
+  success_steps = HOLD_STEPS
   # 2: holding needs 9 mm of finger closure (was 5 mm, which no squeeze needed); 3: the ball must
-  # lie between the fingers where they are, not where the open gripper's were.
-  revision = 3
+  # lie between the fingers where they are, not where the open gripper's were; 4: the paper's task
+  # (grasp the object, which is the target, at an appropriate angle, held 3 steps; no carrying),
+  # a wider mouth, a damped ball within easy reach, 0.3 N*m arm motors, 120 steps.
+  revision = 4
 
   @property
   def target(self):
-    return (0.0, 0.25)
+    return BALL_START
 
   def mjcf(self) -> str:
     length, w, f, r = self.arm.link_length, HALF_WIDTH, FINGER_LENGTH, FINGER_RADIUS
@@ -75,19 +87,20 @@ class GraspSpec(TaskSpec):
     bx, by = BALL_START
     ball = f"""
 <body name="ball" pos="{bx} {by} 0">
-  <joint name="ball_x" type="slide" axis="1 0 0" damping="0.5"/>
-  <joint name="ball_y" type="slide" axis="0 1 0" damping="0.5"/>
+  <joint name="ball_x" type="slide" axis="1 0 0" damping="{BALL_DAMPING}"/>
+  <joint name="ball_y" type="slide" axis="0 1 0" damping="{BALL_DAMPING}"/>
   <geom name="ball" type="sphere" size="{BALL_RADIUS}" contype="0" conaffinity="1" rgba="0.9 0.6 0.1 1"/>
 </body>"""
-    x, y = self.target
-    world = self.arm.mjcf(tip=gripper, collide=True) + ball + (
-        f'<site name="target" pos="{x} {y} 0" size="{self.success_radius}" rgba="0.9 0.2 0.2 0.6"/>')
-    motor = '<motor name="gripper" joint="finger" gear="1" ctrlrange="-1 1"/>'
+    world = self.arm.mjcf(tip=gripper, collide=True) + ball
+    motor = f'<motor name="gripper" joint="finger" gear="{FINGER_GEAR}" ctrlrange="-1 1"/>'
     return scene(self.arm, world, actuators=motor, name=self.name)
 
   # qpos: N arm angles, the finger slide, the ball's (x, y) offset from BALL_START.
   def ball(self, qpos):
     return jnp.asarray(BALL_START) + qpos[self.n_links + 1: self.n_links + 3]
+
+  def goal(self, qpos):
+    return self.ball(qpos)
 
   def initial_state(self, key):
     k0, k1 = jax.random.split(key)
@@ -97,33 +110,32 @@ class GraspSpec(TaskSpec):
     return qpos, jnp.zeros(self.n_links + 3)
 
   def effector(self, qpos):
-    return self.ball(qpos)
-
-  def grip_point(self, qpos):
     tip, heading = self.tip(qpos)
     return tip + FINGER_LENGTH / 2 * jnp.stack([jnp.cos(heading), jnp.sin(heading)])
 
-  def penalised_distance(self, qpos, distance):
-    return distance + jnp.linalg.norm(self.ball(qpos) - self.grip_point(qpos))
-
   def held(self, qpos):
+    """The ball between the fingers where they are, the sliding finger closed on it."""
     tip, heading = self.tip(qpos)
     dx, dy = self.ball(qpos) - tip
     c, s = jnp.cos(heading), jnp.sin(heading)
     local_x, local_y = c * dx + s * dy, -s * dx + c * dy
     # Between the fingers as they are now: the sliding one moves from y = -HALF_WIDTH towards
     # the fixed one at +HALF_WIDTH, so the open gripper's band would also admit a ball pushed
-    # along the outside of a closed finger (revision 2 did).
+    # along the outside of a closed finger.
     finger = qpos[self.n_links]
     between = ((local_x > 0) & (local_x < FINGER_LENGTH + BALL_RADIUS / 3)
                & (local_y > -HALF_WIDTH + finger) & (local_y < HALF_WIDTH))
     return between & (finger > HOLD_CLOSURE)
 
+  def approach_error(self, qpos):
+    """The gripper's heading less the radial direction to the ball (rad, in [-pi, pi))."""
+    bx, by = self.ball(qpos)
+    off = self.tip(qpos)[1] - jnp.arctan2(by, bx)
+    return jnp.mod(off + jnp.pi, 2 * jnp.pi) - jnp.pi
+
   def success(self, qpos, qvel, distance):
-    return (distance < self.success_radius) & self.held(qpos)
+    return self.held(qpos) & (jnp.abs(self.approach_error(qpos)) < APPROACH_TOLERANCE)
 
   def extras(self, qpos, qvel):
     n = self.n_links
-    ball = self.ball(qpos)
-    return jnp.concatenate([
-        ball, qvel[n + 1: n + 3], ball - self.tip(qpos)[0], qpos[n: n + 1], qvel[n: n + 1]])
+    return jnp.concatenate([qvel[n + 1: n + 3], qpos[n: n + 1], qvel[n: n + 1]])

@@ -10,6 +10,8 @@ At reset the arm points away from the wall: base angle uniform on [pi/2, 3pi/2],
 joint uniform on [-0.5, 0.5] rad, so no link starts inside the wall (the tip stays at x < 0.24,
 the wall's face is at 0.29).
 Success: tip within 2 cm of the target. Extras: the opening's centre (x, y).
+Episodes of 100 steps (2 s): the oracle (tests/envs/test_oracles.py) succeeds by step 69 on 95%
+of resets with the arm's 0.3 N*m motors (envs/arm.py).
 """
 
 from __future__ import annotations
@@ -29,8 +31,10 @@ OPENING = 0.08
 @register_family("insert")
 @dataclasses.dataclass(frozen=True)
 class InsertSpec(TaskSpec):
-  episode_length: int = 150
+  episode_length: int = 100
   n_extras = 2
+  # 2: 0.3 N*m motors (were 0.1: no learner solved insert-4 in its 150 steps), 100 steps.
+  revision = 2
   study_episodes = 5000   # the paper's budget for this family
 
   @property

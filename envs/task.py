@@ -44,6 +44,10 @@ class TaskSpec(abc.ABC):
   # runs record it, and the leaderboard leaves out runs of another revision (bench/leaderboard.py).
   revision: ClassVar[int] = 1
   study_episodes: ClassVar[int] = 3000   # episodes per task in `bench run`'s study (the paper's budget)
+  # Control steps in a row that `success` must hold for the task to succeed (Grasp's "held for a
+  # few steps"). The env counts them in `info["streak"]` (envs/env.py), so that every backend and
+  # a shared world (envs/world.py) carry the same memory.
+  success_steps: ClassVar[int] = 1
 
   def __post_init__(self):
     if not MIN_LINKS <= self.n_links <= MAX_LINKS:
@@ -76,11 +80,17 @@ class TaskSpec(abc.ABC):
   def extras(self, qpos: jax.Array, qvel: jax.Array) -> jax.Array:
     return jnp.zeros((0,))
 
+  def goal(self, qpos: jax.Array) -> jax.Array:
+    """Where the target is in this state (m): `target` unless it moves (Grasp's object)."""
+    return jnp.asarray(self.target)
+
   def effector(self, qpos: jax.Array) -> jax.Array:
     """The point whose distance to the target is rewarded: the fingertip by default."""
     return self.tip(qpos)[0]
 
   def success(self, qpos: jax.Array, qvel: jax.Array, distance: jax.Array) -> jax.Array:
+    """The success condition on one state; the task succeeds once it has held `success_steps`
+    control steps in a row."""
     return distance < self.success_radius
 
   def penalised_distance(self, qpos: jax.Array, distance: jax.Array) -> jax.Array:
@@ -141,18 +151,22 @@ class TaskSpec(abc.ABC):
   def observe(self, qpos: jax.Array, qvel: jax.Array) -> jax.Array:
     angles, velocities = qpos[: self.n_links], qvel[: self.n_links]
     joints = jnp.stack([jnp.cos(angles), jnp.sin(angles), velocities], axis=-1).reshape(-1)
-    target = jnp.asarray(self.target)
+    target = self.goal(qpos)
     to_target = target - self.tip(qpos)[0]
     return jnp.concatenate([
         joints, target, to_target, jnp.linalg.norm(to_target)[None], self.extras(qpos, qvel)])
 
-  def reward(self, qpos: jax.Array, qvel: jax.Array) -> tuple[jax.Array, jax.Array, jax.Array]:
-    """(reward, success, distance): reward = -k * penalised distance + 1 on the step that
-    succeeds; `distance` (effector to target) is what success and the `distance` metric use."""
-    distance = jnp.linalg.norm(jnp.asarray(self.target) - self.effector(qpos))
-    success = self.success(qpos, qvel, distance)
+  def reward(self, qpos: jax.Array, qvel: jax.Array, streak: jax.Array | int = 0
+             ) -> tuple[jax.Array, jax.Array, jax.Array, jax.Array]:
+    """(reward, success, distance, streak) of the state a step ended in, given the steps in a row
+    (`streak`) the success condition had held before it: reward = -k * penalised distance + 1 on
+    the step that succeeds; `distance` (effector to target) is what success and the `distance`
+    metric use; the streak returned counts this step in (0 if the condition fails here)."""
+    distance = jnp.linalg.norm(self.goal(qpos) - self.effector(qpos))
+    streak = jnp.where(self.success(qpos, qvel, distance), jnp.asarray(streak, jnp.int32) + 1, 0)
+    success = streak >= self.success_steps
     cost = self.penalised_distance(qpos, distance)
-    return -self.reward_scale * cost + success.astype(jnp.float32), success, distance
+    return -self.reward_scale * cost + success.astype(jnp.float32), success, distance, streak
 
 
 def parse_task(name: str, **overrides) -> TaskSpec:

@@ -178,7 +178,7 @@ def test_a_success_ends_the_episode_as_a_termination_even_on_its_last_step():
   for elapsed in (0, 4):                 # an early step, and the time limit's step
     after = env.step(near.replace(info={**near.info, "elapsed": jnp.asarray(elapsed, jnp.int32)}), jnp.zeros(2))
     qpos, qvel = env.physics.qpos(after.pipeline_state), env.physics.qvel(after.pipeline_state)
-    reward, success, distance = env.task.reward(qpos, qvel)
+    reward, success, distance, _ = env.task.reward(qpos, qvel)
     assert bool(success) and float(after.metrics["success"]) == 1.0 and float(after.done) == 1.0
     assert float(after.info["truncation"]) == 0.0 and int(after.info["elapsed"]) == 0
     np.testing.assert_allclose(after.reward, 1.0 - env.task.reward_scale * distance, rtol=1e-6)

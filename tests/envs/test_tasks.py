@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 import envs
-from envs.arm import ArmSpec
+from envs.arm import FRAME_SKIP, ArmSpec
 
 
 def test_nine_tasks_in_family_order():
@@ -22,7 +22,7 @@ def _variant(family: str, **attributes):
 
 
 @pytest.mark.parametrize("attributes,match", [
-    ({"n_extras": 0}, r"extras\(\) has shape \(8,\) .* n_extras = 0"),
+    ({"n_extras": 0}, r"extras\(\) has shape \(4,\) .* n_extras = 0"),
     ({"n_extra_actions": 0}, "set n_extra_actions to 1"),
     ({"initial_state": lambda self, key: (jnp.zeros(self.n_links), jnp.zeros(self.n_links))},
      "initial_state must return the whole model's qpos"),
@@ -90,38 +90,40 @@ def test_targets_shared_within_a_family():
 def test_reward_is_minus_k_distance_plus_one_on_success():
   task = envs.parse_task("reacher-2", reward_scale=2.0)
   stretched = jnp.zeros(2)              # tip at (0.4, 0), target at (0.38, 0): 2 cm off
-  reward, success, distance = task.reward(stretched, jnp.zeros(2))
+  reward, success, distance, _ = task.reward(stretched, jnp.zeros(2))
   np.testing.assert_allclose(distance, 0.02, atol=1e-6)
   # 0.02 is not < 0.02: not yet a success
   assert not bool(success)
   # Bent by -a and 2a, the two 0.2 m links put the tip at (0.4 cos a, 0): 0.385, 5 mm off.
   a = float(np.arccos(0.385 / 0.4))
-  reward, success, distance = task.reward(jnp.array([-a, 2 * a]), jnp.zeros(2))
+  reward, success, distance, _ = task.reward(jnp.array([-a, 2 * a]), jnp.zeros(2))
   np.testing.assert_allclose(distance, 0.005, atol=1e-6)
   assert bool(success)
   np.testing.assert_allclose(reward, -2.0 * 0.005 + 1.0, atol=1e-5)
   # Elbow at 0.3 rad: tip at (0.2 + 0.2 cos 0.3, 0.2 sin 0.3), 6.0 cm off; no bonus.
-  reward, success, distance = task.reward(jnp.array([0.0, 0.3]), jnp.zeros(2))
+  reward, success, distance, _ = task.reward(jnp.array([0.0, 0.3]), jnp.zeros(2))
   expected = np.hypot(0.2 + 0.2 * np.cos(0.3) - 0.38, 0.2 * np.sin(0.3))
   np.testing.assert_allclose(distance, expected, rtol=1e-5)
   assert not bool(success)
   np.testing.assert_allclose(reward, -2.0 * expected, rtol=1e-5)
 
 
-def test_grasp_success_needs_the_ball_held():
-  task = envs.parse_task("grasp-2")
-  # Ball moved onto the goal but the gripper is far away: not a success.
-  qpos = jnp.array([np.pi, 0.0, 0.02, -0.25, 0.25])
-  _, success, distance = task.reward(qpos, jnp.zeros(5))
-  assert float(distance) < 1e-6 and not bool(success)
+def _grasp_qpos(task, finger, local, angles=None):
+  """grasp-N's qpos with the arm straight along +x (or at `angles`), the finger slid by `finger`
+  (m) and the ball at `local` (m) in the palm's frame."""
+  from envs.grasp import BALL_START
+  angles = jnp.zeros(task.n_links) if angles is None else jnp.asarray(angles)
+  tip, heading = task.tip(angles)
+  c, s = jnp.cos(heading), jnp.sin(heading)
+  ball = tip + jnp.array([c * local[0] - s * local[1], s * local[0] + c * local[1]])
+  return jnp.concatenate([angles, jnp.array([finger]), ball - jnp.asarray(BALL_START)])
 
 
 def test_grasp_hold_needs_the_fingers_on_the_ball():
   """On MuJoCo C: a ball in the open gripper's mouth is not held; closing the finger on it stalls
-  the finger on the ball and is. A half-closed finger that leaves 2 mm of slack (revision 1 called
-  that held) is not."""
+  the finger on the ball and is. A half-closed finger that leaves slack is not."""
   import mujoco
-  from envs.grasp import BALL_START, FINGER_LENGTH
+  from envs.grasp import BALL_START, FINGER_LENGTH, HOLD_CLOSURE
   task = envs.parse_task("grasp-2")
   model = mujoco.MjModel.from_xml_string(task.mjcf())
   data = mujoco.MjData(model)
@@ -129,38 +131,58 @@ def test_grasp_hold_needs_the_fingers_on_the_ball():
   mujoco.mj_forward(model, data)
   assert not bool(task.held(jnp.asarray(data.qpos)))                             # open
   slack = data.qpos.copy()
-  slack[2] = 0.007                                                               # 40 - 7 mm gap on a 30 mm ball
+  slack[2] = HOLD_CLOSURE - 0.002                                                # 3 mm of slack
   assert not bool(task.held(jnp.asarray(slack)))
   data.ctrl[-1] = 1.0                                                            # close the gripper
-  for _ in range(300):
+  for _ in range(3 * FRAME_SKIP):                                                # 3 control steps
     mujoco.mj_step(model, data)
-  assert 0.009 < data.qpos[2] < 0.02, data.qpos[2]                               # stalled on the ball
+  assert HOLD_CLOSURE < data.qpos[2] < 0.03, data.qpos[2]                        # stalled on the ball
   assert bool(task.held(jnp.asarray(data.qpos)))
-  assert task.revision == 3
+  assert task.revision == 4
 
 
 def test_a_ball_outside_the_closed_finger_is_not_held():
   """Revision 2 took "between the fingers" as the open gripper's band: a ball pushed along the
   outside of a fully closed finger, where the finger was when open, counted as held."""
-  from envs.grasp import BALL_START
   task = envs.parse_task("grasp-2")
-  tip_x = 2 * task.arm.link_length                       # arm straight along +x: palm frame = world
-  def qpos(finger, local):
-    ball = jnp.asarray([tip_x + local[0], local[1]]) - jnp.asarray(BALL_START)
-    return jnp.concatenate([jnp.zeros(2), jnp.array([finger]), ball])
-  assert not bool(task.held(qpos(0.03, (0.022, -0.021))))   # outside the closed finger
-  assert bool(task.held(qpos(0.01, (0.022, 0.005))))        # squeezed between the two
+  assert not bool(task.held(_grasp_qpos(task, 0.04, (0.022, -0.026))))   # outside the closed finger
+  assert bool(task.held(_grasp_qpos(task, 0.02, (0.022, 0.01))))         # squeezed between the two
 
 
-def test_grasp_reward_charges_the_reach_to_the_ball_and_the_ball_to_the_goal():
+def test_grasp_succeeds_on_the_third_step_held_at_the_right_angle():
+  """The paper's Grasp: held, approached within APPROACH_TOLERANCE of the radial direction, for
+  HOLD_STEPS control steps in a row; the reward is -k |grip point - ball| + 1 on success."""
+  from envs.grasp import APPROACH_TOLERANCE, HOLD_STEPS
+  task = envs.parse_task("grasp-3")
+  assert task.success_steps == HOLD_STEPS == 3
+  held = _grasp_qpos(task, 0.02, (0.02, 0.01))              # straight arm: heading radial
+  assert bool(task.held(held)) and abs(float(task.approach_error(held))) < 0.03   # the ball 1 cm off the axis
+  streak = 0
+  for step in range(1, 4):
+    reward, success, distance, streak = task.reward(held, jnp.zeros(6), streak)
+    assert bool(success) == (step == 3) and int(streak) == step
+  np.testing.assert_allclose(distance, 0.01, atol=1e-6)     # the grip point is on the link's axis
+  np.testing.assert_allclose(reward, 1.0 - 0.01, atol=1e-6)
+  # Let go for one step and the count starts again.
+  _, success, _, streak = task.reward(_grasp_qpos(task, 0.0, (0.02, 0.01)), jnp.zeros(6), streak)
+  assert not bool(success) and int(streak) == 0
+  # Held, but with the gripper turned beyond the tolerance off the radial direction: no success.
+  bent = jnp.array([0.0, 0.0, 1.4])   # heading 1.4 rad, the ball at about 0.5 rad from the base
+  askew = _grasp_qpos(task, 0.02, (0.02, 0.01), bent)
+  assert bool(task.held(askew)) and float(task.approach_error(askew)) > APPROACH_TOLERANCE
+  assert not bool(task.reward(askew, jnp.zeros(6), 5)[1])
+
+
+def test_grasp_target_is_the_ball_and_the_reward_its_distance():
+  """The object is the target: the observation's target and the reward follow the ball, and the
+  reward charges the grip point's distance to it only (pushing the ball earns nothing)."""
   task = envs.parse_task("grasp-2")
-  # Arm stretched along +x: palm at (0.4, 0), grip point 2 cm further; ball at rest at (0.25, 0).
-  stretched = jnp.array([0.0, 0.0, 0.0, 0.0, 0.0])
-  reward, success, distance = task.reward(stretched, jnp.zeros(5))
-  to_goal = np.hypot(0.25, 0.25)
-  np.testing.assert_allclose(distance, to_goal, atol=1e-6)          # the metric: ball to goal
-  np.testing.assert_allclose(reward, -(0.42 - 0.25) - to_goal, atol=1e-6)
-  # Folding the arm towards the ball earns more, although the ball has not moved: the gradient a
-  # policy follows before its first contact.
-  closer = jnp.array([-0.958, 1.916, 0.0, 0.0, 0.0])   # elbow bent: palm at (0.23, 0), near the ball
-  assert float(task.reward(closer, jnp.zeros(5))[0]) > float(reward)
+  stretched = jnp.zeros(5)                                   # palm at (0.4, 0), grip point 2 cm on
+  reward, success, distance, _ = task.reward(stretched, jnp.zeros(5))
+  np.testing.assert_allclose(distance, 0.42 - 0.36, atol=1e-6)
+  np.testing.assert_allclose(reward, -distance, atol=1e-6)
+  pushed = stretched.at[3:5].set(jnp.array([-0.1, 0.05]))   # the ball pushed to (0.26, 0.05)
+  obs = task.observe(pushed, jnp.zeros(5))
+  np.testing.assert_allclose(obs[6:8], [0.26, 0.05], atol=1e-6)                  # the target
+  np.testing.assert_allclose(obs[8:10], [0.26 - 0.4, 0.05], atol=1e-6)           # tip to target
+  np.testing.assert_allclose(task.reward(pushed, jnp.zeros(5))[2], np.hypot(0.16, 0.05), atol=1e-6)
