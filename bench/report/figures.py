@@ -123,7 +123,7 @@ def family_curves(runs: list[Run], out: Path) -> list[Path]:
     if r.family and r.at_defaults:
       groups[(r.family, _backend_file(r), r.protocol.group(), r.reduced)].append(r)
   paths = []
-  for (family, backend_file, (_, per_update, _), reduced), group in sorted(groups.items()):
+  for (family, backend_file, (kind, per_update, _, _), reduced), group in sorted(groups.items()):
     tasks = _by_links({t for r in group for t in r.tasks})
     fig, axes = plt.subplots(2, len(tasks), figsize=(4.2 * len(tasks), 6.5), squeeze=False)
     for r in sorted(group, key=lambda r: r.algo):
@@ -141,7 +141,7 @@ def family_curves(runs: list[Run], out: Path) -> list[Path]:
         axes[row, j].grid(alpha=0.3)
     axes[0, 0].legend(fontsize=8)
     fig.suptitle(f"{family} on {group[0].backend_label}, {_seeds(group)} seeds, "
-                 f"{per_update} episode(s) per update, {BAND}" + (" (REDUCED --quick run)" if reduced else ""))
+                 + (f"{per_update} episode(s) per update" if kind == "paper" else group[0].protocol.describe()) + f", {BAND}" + (" (REDUCED --quick run)" if reduced else ""))
     paths.append(_save(fig, out / f"curves_{family}_{backend_file}{_suffix(group[0])}{'_quick' if reduced else ''}.png"))
   return paths
 

@@ -9,10 +9,10 @@ import envs
 
 # Config fields of the protocol (how long, how many seeds, how batched), not of the algorithm: runs
 # that differ only in these are the same algorithm.
-PROTOCOL_FIELDS = ("episodes", "num_envs", "seeds", "chunk", "protocol")
-# Read by the trainer for every algorithm, yet part of what an algorithm is: a run with another
-# learning rate or network is another experiment.
-SHARED_SETTINGS = ("learning_rate", "hidden")
+# Every other field of an algorithm's Config is part of what the algorithm is (its own settings, and
+# the common ones the trainer reads for every algorithm: a run with another learning rate, network
+# or advantage normalisation is another experiment).
+PROTOCOL_FIELDS = ("episodes", "num_envs", "seeds", "chunk", "protocol", "unroll_length", "env_steps")
 
 
 def _norm(v):
@@ -22,14 +22,12 @@ def _norm(v):
 def settings_off_default(algo: str, config: dict) -> dict:
   """The run's algorithm settings that differ from linkarm's defaults (its algorithm's Config), e.g.
   {"alpha": 0.25} for a point of MT-AC's alpha sweep, {"n_step": 5} for `mtac@n_step=5`. Only the
-  fields the algorithm reads count (runs before the per-algorithm configs recorded every
-  algorithm's)."""
+  fields of the algorithm's own Config count (runs before the per-algorithm configs recorded every
+  algorithm's), less those of the protocol; a field the file lacks is at its default."""
   cls = algos.ALGOS.get(algo)
   default = (cls.Config if cls else algos.Config)().to_dict()
-  read = (cls.settings() + SHARED_SETTINGS if cls
-          else tuple(k for k in default if k not in PROTOCOL_FIELDS))
   return {k: v for k, v in sorted(config.items())
-          if k in read and k in default and _norm(v) != _norm(default[k])}
+          if k in default and k not in PROTOCOL_FIELDS and _norm(v) != _norm(default[k])}
 
 
 def own_settings(algo: str) -> tuple[str, ...]:

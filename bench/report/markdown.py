@@ -380,20 +380,25 @@ def reproduction(res: Results) -> str:
               (judged[(b, k)][i].protocol.describe() + f" on {judged[(b, k)][i].cards}") if judged[(b, k)][i].protocol else "-"]
              for b in backends for k in kinds]
     lines += _table(["backend", "protocol", "verdict", "runs judged"], cells)
-    for b in backends:
-      for k in kinds:
-        j = judged[(b, k)][i]
-        if j.protocol is None:
-          continue
-        parts = "; ".join(p.text() for p in j.outcome.parts)
-        lines.append(f"- `{b}`, {k}: " + "; ".join(x for x in (j.outcome.levels, parts) if x) + ".")
+    measured = [(b, k, judged[(b, k)][i]) for b in backends for k in kinds if judged[(b, k)][i].protocol]
+    lines += [f"- `{b}`, {k}: {j.outcome.levels}." for b, k, j in measured if j.outcome.levels]
+    with_parts = [(b, k, j) for b, k, j in measured if j.outcome.parts]
+    if with_parts:
+      # One row per comparison the claim makes, one column per backend and protocol judged.
+      labels_ = list(dict.fromkeys(p.label for _, _, j in with_parts for p in j.outcome.parts))
+      cell = {(b, k, p.label): f"{p.estimate:+.2f} [{p.lo:+.2f}, {p.hi:+.2f}] {p.state}{p.note}"
+              for b, k, j in with_parts for p in j.outcome.parts}
+      lines += ([""] if lines[-1] else []) + _table(
+          ["comparison"] + [f"`{b}` ({k})" if len(kinds) > 1 else f"`{b}`" for b, k, _ in with_parts],
+          [[label] + [cell.get((b, k, label), "-") for b, k, _ in with_parts] for label in labels_])
     if len(kinds) > 1:
       for b in backends:
         verdicts = {k: judged[(b, k)][i].outcome.verdict for k in kinds}
         measured = {k: v for k, v in verdicts.items() if v != claims_lib.UNMEASURED}
         if len(set(measured.values())) > 1:
           lines.append(f"- **The protocols disagree on `{b}`**: " + ", ".join(f"{k} says {v}" for k, v in measured.items()) + ".")
-    lines.append("")
+    if lines[-1]:
+      lines.append("")
   lines += control(runs)
   return "\n".join(lines).rstrip() + "\n"
 

@@ -22,6 +22,7 @@ class Protocol:
   study_budget: bool   # the family's study budget (envs' `study_episodes`), or not
   seeds: int
   share_world: bool    # the family's tasks stepped as one physics world (envs/world.py)
+  unroll: int = 0      # parallel: control steps each env advances per update (0: the paper's whole episodes)
 
   def __post_init__(self):
     if self.kind not in KINDS:
@@ -37,23 +38,23 @@ class Protocol:
     family's budget, the most seeds and budget, separate worlds before one shared world (whose
     contact physics differs at the solver's tolerance). A claim is judged on one protocol's runs."""
     return (KINDS.index(self.kind), self.per_update, not self.study_budget, -self.seeds, -self.budget,
-            self.share_world)
+            self.share_world, self.unroll)
 
   def group(self) -> tuple:
     """What a table or a figure keeps apart (seed counts are kept apart by tables, not figures)."""
-    return (self.kind, self.per_update, self.budget)
+    return (self.kind, self.per_update, self.budget, self.unroll)
 
   def describe(self) -> str:
     """"20 seeds, 3000 episodes, 1/update", "paper" or "parallel" first when it is not the paper's."""
     kind = "" if self.kind == "paper" else "parallel, "
-    per = f"{self.per_update}/update" if self.kind == "paper" else f"{self.per_update} envs"
+    per = f"{self.per_update}/update" if self.kind == "paper" else f"{self.per_update} envs x {self.unroll} steps"
     return (f"{kind}{self.seeds} seed{'' if self.seeds == 1 else 's'}, {self.budget} {self.unit}"
             f"{'' if self.study_budget else ' (not the study budget)'}, {per}"
             + (", one world" if self.share_world else ""))
 
   def suffix(self) -> str:
     """A figure file's name for protocols other than the study's: "_E10" (10 episodes per update),
-    "_6000ep" (another budget), "_par64" (parallel, 64 envs)."""
+    "_6000ep" (another budget), "_par64x16" (parallel, 64 envs of 16 steps per update)."""
     if self.kind == "parallel":
-      return f"_par{self.per_update}"
+      return f"_par{self.per_update}x{self.unroll}"
     return ("" if self.per_update == 1 else f"_E{self.per_update}") + ("" if self.study_budget else f"_{self.budget}ep")

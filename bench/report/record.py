@@ -102,7 +102,8 @@ class Run:
     fam = envs.FAMILIES.get(family)
     study = fam is not None and kind == "paper" and budget == fam.study_episodes
     seeds = len(doc["curves"][tasks[0]]["success"]) if tasks and tasks[0] in doc.get("curves", {}) else config.get("seeds", 0)
-    protocol = Protocol(kind, config.get("num_envs", 1), int(budget), study, seeds, bool(doc.get("share_world")))
+    protocol = Protocol(kind, config.get("num_envs", 1), int(budget), study, seeds, bool(doc.get("share_world")),
+                        config.get("unroll_length", 16) if kind == "parallel" else 0)
     cards = tuple((doc.get("timing") or {}).get("cards") or [doc.get("device", "not recorded")])
     return cls(file=file, run_id=doc.get("run_id", file), algo=doc["algo"], tasks=tasks, family=family,
                backend=doc.get("backend", "?"), share_world=bool(doc.get("share_world")),

@@ -169,7 +169,7 @@ def improvements(runs, subject: str = "mtac") -> list[Improvement]:
               est, lo, hi = stats.probability_of_improvement_ci(
                   [(idx[(t, subject)].per_seed(score), idx[(t, base)].per_seed(score)) for t in tasks])
               out.append(Improvement(family, backend, protocol, base, score, est, lo, hi))
-  return out
+  return sorted(out, key=lambda i: (labels.family_order(i.family), i.protocol.faithfulness(), i.backend))
 
 
 def profile_scores(runs, backend: str, family: str) -> dict[str, np.ndarray]:

@@ -115,11 +115,10 @@ def test_a_failure_midway_leaves_the_previous_report_whole(root, monkeypatch, ca
 
 
 def test_plots_are_named_by_family_backend_and_protocol(root, capsys):
-  assert main(["plot", "--results", str(root)]) == 0
-  names = sorted(p.name for p in (root / "plots").iterdir())
-  assert names == ["curves_reacher_mjx_100ep.png", "curves_reacher_mjx_quick.png"]   # no run at the study budget: no profile
-  write(root, "study", fake_run("mtac", points=600, run_id="mtac_y"))   # 3000 episodes: the study's budget
+  write(root, "study", fake_run("mtac", run_id="mtac_y", episodes_per_task=3000))   # the study's budget: no suffix
   write(root, "sweep", fake_run("mtac", config={"alpha": 0.0}, run_id="mtac_a0"))
+  (root / "plots").mkdir()
+  (root / "plots" / "curves_gone.png").write_bytes(b"")   # no results file makes it: removed
   assert main(["plot", "--results", str(root)]) == 0
   names = sorted(p.name for p in (root / "plots").iterdir())
   assert names == ["alpha_reacher_mjx_100ep.png", "curves_reacher_mjx.png", "curves_reacher_mjx_100ep.png",
@@ -129,7 +128,7 @@ def test_plots_are_named_by_family_backend_and_protocol(root, capsys):
 def test_readme_headline_is_spliced_between_its_markers(root, tmp_path_factory):
   readme = tmp_path_factory.mktemp("repo") / "README.md"
   readme.write_text(f"# x\n\nbefore\n{markdown.README_START}\nold\n{markdown.README_END}\nafter\n")
-  write(root, "study", fake_run("mtac", points=600, run_id="mtac_y"))   # the headline is of the study's budgets
+  write(root, "study", fake_run("mtac", run_id="mtac_y", episodes_per_task=3000))   # the headline is of the study's budgets
   build.leaderboard(root, readme=readme)
   text = readme.read_text()
   assert text.startswith("# x\n\nbefore\n") and text.endswith(f"{markdown.README_END}\nafter\n") and "old" not in text

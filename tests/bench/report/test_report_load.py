@@ -32,7 +32,7 @@ def test_a_run_whose_every_seed_diverged_at_once_is_left_out(tmp_path):
 
 
 def test_the_study_budget_is_part_of_the_protocol():
-  short, study = Run.from_doc(fake_run("a2c")), Run.from_doc(fake_run("a2c", points=600))
+  short, study = Run.from_doc(fake_run("a2c")), Run.from_doc(fake_run("a2c", episodes_per_task=3000))
   assert not short.protocol.study_budget and study.protocol.study_budget
   assert short.protocol.suffix() == "_100ep" and study.protocol.suffix() == ""
   cells = views.headline([short, study], "mjx", "paper")   # the headline reads the study's budgets alone

@@ -31,7 +31,7 @@ def test_legacy_fields_take_their_defaults_in_one_place():
 
 def test_parallel_protocol_is_read_from_the_config():
   run = Run.from_doc(fake_run("a2c", config={"protocol": "parallel", "num_envs": 64, "env_steps": 10**6}))
-  assert run.protocol.kind == "parallel" and run.protocol.budget == 10**6 and run.protocol.suffix() == "_par64"
+  assert run.protocol.kind == "parallel" and run.protocol.budget == 10**6 and run.protocol.suffix() == "_par64x16"
   assert run.protocol.faithfulness() > Run.from_doc(fake_run("a2c")).protocol.faithfulness()
   with pytest.raises(ValueError, match="not one of paper, parallel"):
     Protocol("other", 1, 1, True, 1, False)
