@@ -3,39 +3,100 @@
 `Config` holds what every algorithm and the trainer read. An algorithm with hyperparameters of its
 own subclasses it in its own file and names the subclass as its `Config` (MT-AC's alpha in
 algos/mtac.py, Distral's c_KL and c_Ent in algos/distral.py), so a new algorithm is one file.
+
+Validation is generic (`Config.__post_init__`, inherited by every subclass): each field is
+checked against its type (an int field takes an int, never a bool; a float field a finite
+number: a NaN would train to the end and then fail to be written as JSON), and against what its
+`setting(...)` declares next to it: an interval such as "(0, 1]" or a tuple of choices. A new
+field needs no code here, only its declaration, e.g. `lr: float = setting(1e-3, "(0, inf)")`.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import functools
+import math
 import typing
+
+
+def setting(default, interval: str | None = None, choices: tuple | None = None):
+  """A config field with its valid values declared beside it: `interval` in the usual notation,
+  "[lo, hi]" with "(" or ")" for an open end and inf for none (checked for numbers and for each
+  number of a tuple), or `choices`, the values it may take."""
+  meta = {}
+  if interval is not None:
+    meta["interval"] = _parse_interval(interval)
+  if choices is not None:
+    meta["choices"] = tuple(choices)
+  return dataclasses.field(default=default, metadata=meta)
+
+
+@functools.cache
+def _parse_interval(text: str) -> tuple[str, float, float, bool, bool]:
+  lo, hi = (float(x) for x in text.strip()[1:-1].split(","))
+  return text.strip(), lo, hi, text.strip()[0] == "(", text.strip()[-1] == ")"
+
+
+def _in(interval, x) -> bool:
+  _, lo, hi, lo_open, hi_open = interval
+  return (lo < x if lo_open else lo <= x) and (x < hi if hi_open else x <= hi)
+
+
+@functools.cache
+def _hints(cls) -> dict:
+  return typing.get_type_hints(cls)
+
+
+def check_field(cls, field: dataclasses.Field, value) -> None:
+  """Refuses, naming the field, a value of the wrong type, a non-finite float, or one outside the
+  field's declared interval or choices (ValueError)."""
+  name, hint = field.name, _hints(cls)[field.name]
+  numbers = (value,)
+  if hint is float:
+    ok = type(value) in (int, float)
+    kind = "a number"
+  elif hint in (int, bool, str):
+    ok = type(value) is hint
+    kind = {int: "an integer", bool: "true or false", str: "a string"}[hint]
+  elif hint == tuple[int, ...]:
+    ok = isinstance(value, tuple) and all(type(v) is int for v in value)
+    kind, numbers = "a list of integers", value if ok else ()
+  else:   # a field of another type: its own subclass checks it
+    return
+  if not ok:
+    raise ValueError(f"config field {name!r} must be {kind}, got {type(value).__name__} {value!r}")
+  if hint is float and not math.isfinite(value):
+    raise ValueError(f"config field {name!r} must be a finite number, got {value!r}")
+  interval, choices = field.metadata.get("interval"), field.metadata.get("choices")
+  if interval is not None and not all(_in(interval, x) for x in numbers):
+    raise ValueError(f"{name} must be in {interval[0]}, got {value!r}")
+  if choices is not None and value not in choices:
+    raise ValueError(f"{name} must be one of {', '.join(map(str, choices))}, got {value!r}")
 
 
 @dataclasses.dataclass(frozen=True)
 class Config:
   # Episodes per task (the paper: Reacher 3000, Insert and Grasp 5000).
-  episodes: int = 3000
+  episodes: int = setting(3000, "[1, inf]")
   # Episodes per task per update: 1 is the paper's protocol (Algorithm 1), more fill a GPU.
-  num_envs: int = 1
-  seeds: int = 20
+  num_envs: int = setting(1, "[1, inf]")
+  seeds: int = setting(20, "[1, inf]")
   # Paper: Adam, learning rate 1e-3, MLPs of 3 layers with 40 hidden ReLU units.
-  learning_rate: float = 1e-3
-  hidden: tuple[int, ...] = (40, 40)
+  learning_rate: float = setting(1e-3, "(0, inf)")
+  hidden: tuple[int, ...] = setting((40, 40), "[1, inf]")   # each layer's width
   # Not stated in the paper: n = 10 steps (0.2 s of a 2-4 s episode) and gamma = 0.99, a common
   # A2C choice that keeps the 100-200 step episodes' credit assignment within the horizon.
-  n_step: int = 10
-  gamma: float = 0.99
+  n_step: int = setting(10, "[1, inf]")
+  gamma: float = setting(0.99, "(0, 1]")
   init_log_std: float = -0.5      # initial policy std exp(-0.5) = 0.61 on controls in [-1, 1]
-  entropy_coef: float = 0.0       # A2C's entropy bonus; the paper states none
+  entropy_coef: float = setting(0.0, "[0, inf)")   # A2C's entropy bonus; the paper states none
   # Updates per compiled chunk: logs and checkpoints come to the host once per chunk.
-  chunk: int = 50
+  chunk: int = setting(50, "[1, inf]")
 
   def __post_init__(self):
-    for name in ("episodes", "num_envs", "seeds", "n_step", "chunk"):
-      if getattr(self, name) <= 0:
-        raise ValueError(f"{name} must be positive, got {getattr(self, name)}")
-    if not 0.0 < self.gamma <= 1.0:
-      raise ValueError(f"gamma must be in (0, 1], got {self.gamma}")
+    # Every field, of this class and of a subclass, by its declaration (see `setting`).
+    for field in dataclasses.fields(self):
+      check_field(type(self), field, getattr(self, field.name))
 
   @property
   def updates(self) -> int:

@@ -30,7 +30,7 @@ import numpy as np
 
 from algos import core, nets
 from algos.base import Algorithm, register
-from algos.config import Config
+from algos.config import Config, setting
 from envs import layout
 
 
@@ -47,14 +47,8 @@ class DistralConfig(Config):
   # Teh et al. 2017, Eq. 1: c_KL * KL(pi_i || pi_0) - c_Ent * H(pi_i). Neither paper gives values
   # for these tasks; these keep both terms near 1% of the per-step reward (|r| ~ 0.3) at the start
   # of training. alpha_d = c_KL / (c_KL + c_Ent), beta = 1 / (c_KL + c_Ent) as in Teh et al.
-  kl_coef: float = 0.01
-  ent_coef: float = 0.001
-
-  def __post_init__(self):
-    super().__post_init__()
-    if self.kl_coef < 0 or self.ent_coef < 0:
-      raise ValueError(f"Distral needs kl_coef >= 0 and ent_coef >= 0; got kl_coef={self.kl_coef}, "
-                       f"ent_coef={self.ent_coef}")
+  kl_coef: float = setting(0.01, "[0, inf)")
+  ent_coef: float = setting(0.001, "[0, inf)")
 
 
 class Distral(Algorithm):

@@ -26,18 +26,13 @@ import jax.numpy as jnp
 from algos import core
 from algos.a2c import A2C
 from algos.base import register
-from algos.config import Config
+from algos.config import Config, setting
 
 
 @dataclasses.dataclass(frozen=True)
 class MTACConfig(Config):
   # Eq. 9's transfer weight (the paper: 0.5 in every experiment).
-  alpha: float = 0.5
-
-  def __post_init__(self):
-    super().__post_init__()
-    if not 0.0 <= self.alpha <= 1.0:
-      raise ValueError(f"alpha must be in [0, 1], got {self.alpha}")
+  alpha: float = setting(0.5, "[0, 1]")
 
 
 @register("mtac")
