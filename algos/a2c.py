@@ -27,7 +27,7 @@ class A2C(Algorithm):
     total, metrics = 0.0, {}
     for i, batch in enumerate(batches):
       p = params["tasks"][i]
-      values, adv, target = self.td(p["critic"], batch.obs, batch)
+      values, adv, target = self.td(p["critic"], batch)
       actor, ent = self.actor_loss(i, params, batch, adv)
       critic = self.critic_loss(values, target, batch)
       total = total + actor + critic

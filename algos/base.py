@@ -14,6 +14,7 @@ from typing import Any, ClassVar
 import flax.struct
 import jax
 import jax.numpy as jnp
+import optax
 
 from algos import config as config_lib
 from algos import core, nets
@@ -27,12 +28,18 @@ register = registrar(ALGOS, "name", kind="algorithm")
 
 @flax.struct.dataclass
 class Batch:
-  """One update's experience of one task, time-major: [T, E, ...]; obs has T + 1 steps."""
+  """One update's experience of one task, time-major: [T, E, ...]; obs has T + 1 steps.
+
+  Transition t goes from obs[t] to its successor: obs[t + 1] inside an episode, end_obs[t] where
+  the episode ended after it (the `parallel` protocol then restarts the env, so obs[t + 1] is the
+  next episode's first state). algos/core.py's docstring has the rest."""
   obs: jax.Array          # [T+1, E, obs_size]: s_0 ... s_T
   actions: jax.Array      # [T, E, action_size] (before clipping to the control range)
   rewards: jax.Array      # [T, E]
-  terminated: jax.Array   # [T, E]: 1 when s_{t+1} is a success
-  valid: jax.Array        # [T, E]: 1 for the transitions of the episode (before it ended)
+  terminated: jax.Array   # [T, E]: 1 when the successor is terminal (a success)
+  valid: jax.Array        # [T, E]: 1 for the transitions an algorithm learns from
+  truncated: jax.Array    # [T, E]: 1 when a time limit ended the episode after transition t
+  end_obs: jax.Array      # [T, E, obs_size]: the successor of each transition (obs[1:] but where one ended)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -45,7 +52,8 @@ class Algorithm:
   Config: ClassVar[type[config_lib.Config]] = config_lib.Config
   # The fields of the common Config that an algorithm reads itself (the trainer reads the rest:
   # episodes, seeds, the learning rate, ...).
-  common_settings: ClassVar[tuple[str, ...]] = ("n_step", "gamma", "init_log_std", "entropy_coef")
+  common_settings: ClassVar[tuple[str, ...]] = ("n_step", "gamma", "init_log_std", "entropy_coef",
+                                                 "learning_rate", "normalize_advantages", "reward_scaling")
   # Whether the tasks' agents share anything (a critic, a distilled policy): then a result on one
   # task depends on which tasks trained beside it, and the leaderboard names runs that did not
   # train the whole family. A2C's agents share nothing.
@@ -82,6 +90,19 @@ class Algorithm:
   def loss(self, params, batches: tuple[Batch, ...]) -> tuple[jax.Array, dict]:
     raise NotImplementedError
 
+  # --- what an algorithm may redefine --------------------------------------------------------------
+  def optimizer(self) -> optax.GradientTransformation:
+    """The paper's Adam at the config's learning rate."""
+    return optax.adam(self.config.learning_rate)
+
+  def update(self, params, opt_state, batches: tuple[Batch, ...], key: jax.Array):
+    """One update from one batch per task: (params, opt_state, loss, metrics). Algorithm 1's one
+    gradient step on `loss`; PPO (algos/ppo.py) takes its epochs of minibatch steps instead.
+    (One Adam over the tasks' disjoint parameters is one Adam per task, as Algorithm 1 steps them.)"""
+    (loss, metrics), grads = jax.value_and_grad(self.loss, has_aux=True)(params, batches)
+    updates, opt_state = self.optimizer().update(grads, opt_state, params)
+    return optax.apply_updates(params, updates), opt_state, loss, metrics
+
   # --- shared pieces -----------------------------------------------------------------------------
   def actor_net(self, task: TaskSpec, log_std_offset: float = 0.0) -> nets.GaussianPolicy:
     c = self.config
@@ -96,12 +117,23 @@ class Algorithm:
     return {"actor": self.actor_net(task, **actor_kwargs).init(k_actor, obs),
             "critic": self.critic_net().init(k_critic, obs)}
 
-  def td(self, critic_params, obs, batch: Batch):
-    """Values V(s_0..s_T) [T+1, E] and the n-step (advantage, target) [T, E] of one critic."""
-    values = self.critic_net().apply(critic_params, obs)
+  def values(self, critic_params, batch: Batch, observe=lambda obs: obs):
+    """(V(s_t), V(s'_t)) [T, E] of one critic, `observe` mapping the task's observations to the
+    critic's input (MT-AC's V0 reads the padded layout). The successor's value is V(s_{t+1}) but
+    where the episode ended: there V(end_obs), which only a truncation reads."""
+    critic = lambda obs: self.critic_net().apply(critic_params, observe(obs))
+    values = critic(batch.obs)
+    next_values = jnp.where(batch.truncated > 0, critic(batch.end_obs), values[1:])
+    return values[:-1], next_values
+
+  def td(self, critic_params, batch: Batch, observe=lambda obs: obs):
+    """Values V(s_t) [T, E] and the n-step (advantage, target) [T, E] of one critic."""
+    values, next_values = self.values(critic_params, batch, observe)
     adv, target = jax.vmap(
-        lambda r, v, d: core.advantages(r, v, d, self.config.n_step, self.config.gamma),
-        in_axes=1, out_axes=1)(batch.rewards, values, batch.terminated)
+        lambda r, v, nv, d, c: core.advantages(r, v, nv, d, c, self.config.n_step, self.config.gamma),
+        in_axes=1, out_axes=1)(batch.rewards, values, next_values, batch.terminated, batch.truncated)
+    if self.config.normalize_advantages:
+      adv = core.normalized(adv, batch.valid)
     return values, adv, target
 
   def critic_loss(self, values, target, batch: Batch):
@@ -109,7 +141,7 @@ class Algorithm:
     the step count, which changes from update to update as episodes end earlier, and which
     Adam's normalisation largely (not exactly) absorbs; the mean keeps the scale of the loss the
     same for a 100-step Reacher and a 200-step Grasp episode."""
-    return core.masked_mean((values[:-1] - target) ** 2, batch.valid)
+    return core.masked_mean((values - target) ** 2, batch.valid)
 
   def actor_loss(self, i: int, params, batch: Batch, advantage, dist=None):
     """Eq. 11: -A * log pi(a|s), plus the optional entropy bonus. Returns (loss, entropy).

@@ -92,6 +92,19 @@ class Config:
   entropy_coef: float = setting(0.0, "[0, inf)")   # A2C's entropy bonus; the paper states none
   # Updates per compiled chunk: logs and checkpoints come to the host once per chunk.
   chunk: int = setting(50, "[1, inf]")
+  # How experience is gathered (algos/train.py). "paper": each update, every task plays num_envs
+  # whole episodes from reset (Algorithm 1; num_envs = 1), the budget `episodes`. "parallel":
+  # num_envs envs per task and seed run on across updates, each advancing unroll_length control
+  # steps per update and restarting by itself when an episode ends (synchronous n-step
+  # actor-critic, as A2C is run in Stable-Baselines and PureJaxRL), the budget `env_steps`.
+  protocol: str = setting("paper", choices=("paper", "parallel"))
+  unroll_length: int = setting(16, "[1, inf]")
+  env_steps: int = setting(1_000_000, "[1, inf]")   # parallel: env steps per task, algorithm and seed
+  # Named departures from the paper's learner, off by default and recorded in every results file:
+  # advantages normalised per update and task (to mean 0, std 1 over its valid steps), and the
+  # rewards the learner sees scaled by this factor (the logged returns stay the task's own).
+  normalize_advantages: bool = False
+  reward_scaling: float = setting(1.0, "(0, inf)")
 
   def __post_init__(self):
     # Every field, of this class and of a subclass, by its declaration (see `setting`).
@@ -99,7 +112,14 @@ class Config:
       check_field(type(self), field, getattr(self, field.name))
 
   @property
+  def steps_per_update(self) -> int:
+    """parallel: the env steps one update takes per task, algorithm and seed."""
+    return self.num_envs * self.unroll_length
+
+  @property
   def updates(self) -> int:
+    if self.protocol == "parallel":
+      return -(-self.env_steps // self.steps_per_update)
     return -(-self.episodes // self.num_envs)
 
   def to_dict(self) -> dict:

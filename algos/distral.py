@@ -49,6 +49,7 @@ class DistralConfig(Config):
   # of training. alpha_d = c_KL / (c_KL + c_Ent), beta = 1 / (c_KL + c_Ent) as in Teh et al.
   kl_coef: float = setting(0.01, "[0, inf)")
   ent_coef: float = setting(0.001, "[0, inf)")
+  # (Both 0 is fine for 1col, which never divides by their sum; 2col refuses ent_coef = 0 in init.)
 
 
 class Distral(Algorithm):
@@ -110,7 +111,7 @@ class Distral(Algorithm):
       p, obs = params["tasks"][i], batch.obs[:-1]
       dist, dist0 = self.policy(params, i, obs), self.distilled(params, i, obs)
       rewards = self.regularised_rewards(params, i, batch, dist, dist0)
-      values, adv, target = self.td(p["critic"], batch.obs, batch.replace(rewards=rewards))
+      values, adv, target = self.td(p["critic"], batch.replace(rewards=rewards))
       actor, ent = self.actor_loss(i, params, batch, adv, dist)
       kl = core.masked_mean(nets.kl(*jax.lax.stop_gradient(dist), *dist0), batch.valid)
       critic = self.critic_loss(values, target, batch)

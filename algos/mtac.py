@@ -51,8 +51,8 @@ class MTAC(A2C):
     total, metrics = 0.0, {}
     for i, batch in enumerate(batches):
       p = params["tasks"][i]
-      values, adv_own, target = self.td(p["critic"], batch.obs, batch)
-      values0, adv_shared, target0 = self.td(params["shared_critic"], self.padded(i, batch.obs), batch)
+      values, adv_own, target = self.td(p["critic"], batch)
+      values0, adv_shared, target0 = self.td(params["shared_critic"], batch, lambda obs: self.padded(i, obs))
       advantage = core.shared_advantage(adv_own, adv_shared, self.config.alpha)
       actor, ent = self.actor_loss(i, params, batch, advantage)
       critic = self.critic_loss(values, target, batch)

@@ -14,13 +14,22 @@ They are not paired in their starting weights: each algorithm splits the initial
 own way (MT-AC and Distral draw a shared network too), so A2C and MT-AC at alpha = 0 start from
 different actors. (Pairing them would change every committed run of a seed.)
 
-Each update, every task plays `num_envs` whole episodes from reset per algorithm and seed
-(`num_envs = 1` is the paper's Algorithm 1), then every network takes one Adam step on its
-algorithm's loss. (Algorithm 1 steps task by task inside its loop over tasks; for the per-task
-networks, whose parameters are disjoint, that is the same step; a shared network, MT-AC's V0 or
-Distral's pi_0, takes one step on the sum of its tasks' terms instead of one per task.)
-Env steps are counted as transitions inside episodes (`steps`); an episode
-that succeeds early stops counting, while the batch's physics runs on to the step limit.
+Two protocols (`Config.protocol`) gather an update's experience:
+- "paper": every task plays `num_envs` whole episodes from reset per algorithm and seed
+  (`num_envs = 1` is the paper's Algorithm 1). Env steps are counted as transitions inside
+  episodes (`steps`); an episode that succeeds early stops counting, while the batch's physics
+  runs on to the step limit. An update's time is the latency of an episode's sequential steps.
+- "parallel": every task keeps `num_envs` envs per algorithm and seed running across updates
+  (`TrainState.envs`); each advances `unroll_length` control steps per update and restarts with a
+  fresh reset, by itself, when its episode ends (success or time limit). Every transition of a
+  training seed counts (`steps`). An update costs unroll_length sequential steps, so a GPU does
+  many more updates per second, each on num_envs times the data.
+Then each algorithm takes its update (Algorithm.update: one Adam step on its loss; PPO's epochs).
+(Algorithm 1 steps task by task inside its loop over tasks; for the per-task networks, whose
+parameters are disjoint, that is the same step; a shared network, MT-AC's V0 or Distral's pi_0,
+takes one step on the sum of its tasks' terms instead of one per task.)
+Logs per update, algorithm and task: `episodes` (ended in the update), `return` and `success`
+(means over those episodes; 0 with weight 0 where none ended), `steps` and `nonfinite`.
 """
 
 from __future__ import annotations
@@ -31,7 +40,6 @@ from typing import Any
 import flax.struct
 import jax
 import jax.numpy as jnp
-import optax
 
 import algos
 import envs
@@ -47,6 +55,9 @@ class TrainState:
   key: jax.Array
   update: jax.Array      # updates done so far
   failure: jax.Array     # per algorithm: first update (1-based) that went non-finite, 0 if none
+  # parallel protocol: per task, its A * E worlds' env States and the return so far of the
+  # episode each is in; () under the paper's protocol, whose episodes start from reset.
+  envs: Any = ()
 
 
 @dataclasses.dataclass(frozen=True)
@@ -84,6 +95,12 @@ class Trainer:
   def __post_init__(self):
     if not self.algo_names or not self.task_names:
       raise ValueError("a trainer needs at least one algorithm and one task")
+    if self.config.protocol == "parallel" and self.share_world:
+      # A world's tasks restart at different steps, and a restart would re-initialise the
+      # joint physics of all of them; at the parallel protocol's batches one world per task
+      # keeps a GPU busy anyway (the shared world pays off at the paper's small batches).
+      raise ValueError("share_world (--share-world) steps a family as one world for the paper protocol; "
+                       "the parallel protocol steps each task's own worlds: drop one of the two")
     check_placement(self.backend, self.devices, self.config.seeds)   # before any env is built
     set_ = lambda k, v: object.__setattr__(self, k, v)
     set_("specs", tuple(envs.parse_task(t) for t in self.task_names))
@@ -95,7 +112,6 @@ class Trainer:
     set_("envs", {i: envs.make(spec, backend=self.backend)
                   for i, spec in enumerate(self.specs) if i not in in_world})
     set_("algos", tuple(algos.make(a, self.config, self.specs) for a in self.algo_names))
-    set_("optimizer", optax.adam(self.config.learning_rate))
     set_("mesh", _seed_mesh(self.devices))
     chunk = self._run_chunk
     if self.mesh is not None:
@@ -109,8 +125,12 @@ class Trainer:
       k_run, k_params = jax.random.split(k)
       params = tuple(a.init(k_params) for a in self.algos)
       zeros = jnp.zeros(len(self.algos), jnp.int32)
-      opt_state = tuple(self.optimizer.init(p) for p in params)
-      return TrainState(params, opt_state, k_run, jnp.zeros((), jnp.int32), zeros)
+      opt_state = tuple(a.optimizer().init(p) for a, p in zip(self.algos, params))
+      worlds = ()
+      if self.config.protocol == "parallel":   # a key of its own: the paper protocol's draws stay as they were
+        k_envs = jax.random.split(jax.random.fold_in(k_run, 1), len(self.specs))
+        worlds = tuple(self._fresh(i, k_envs[i]) for i in range(len(self.specs)))
+      return TrainState(params, opt_state, k_run, jnp.zeros((), jnp.int32), zeros, worlds)
     state = jax.jit(jax.vmap(one))(jax.random.split(key, self.config.seeds))
     if self.mesh is not None:
       state = jax.device_put(state, jax.sharding.NamedSharding(self.mesh, jax.sharding.PartitionSpec("seeds")))
@@ -165,8 +185,7 @@ class Trainer:
   def _reset(self, i: int, key, training):
     """The step carry (state, alive) of task i's A * E fresh worlds: the same E resets for every
     algorithm (see the module docstring)."""
-    A, E = len(self.algos), self.config.num_envs
-    return jax.vmap(self.envs[i].reset)(jnp.tile(jax.random.split(key, E), A)), self._alive(training)
+    return self._fresh(i, key)[0], self._alive(training)
 
   def _alive(self, training):
     """[A * E]: 1 for the worlds of an algorithm still training. A frozen one's worlds start their
@@ -195,8 +214,10 @@ class Trainer:
     """The carry after a step to `nxt`, and what the batch keeps of it."""
     state, alive = carry
     # The env flags non-finite physics and a non-finite action alike, on every backend.
-    out = (state.obs, action, nxt.reward, nxt.done * (1 - nxt.info["truncation"]), alive,
-           nxt.metrics["success"], nxt.metrics["nonfinite"])
+    truncated = nxt.done * nxt.info["truncation"]
+    out = {"obs": state.obs, "actions": action, "rewards": nxt.reward, "terminated": nxt.done - truncated,
+           "truncated": truncated, "valid": alive, "success": nxt.metrics["success"],
+           "nonfinite": nxt.metrics["nonfinite"]}
     return (nxt, alive * (1 - nxt.done)), out
 
   def _step(self, params, i: int, carry, key):
@@ -204,11 +225,47 @@ class Trainer:
     action = self._act(params, i, carry, key)
     return self._record(carry, action, jax.vmap(self.envs[i].step)(carry[0], action))
 
-  def _batches(self, traj, last_obs) -> tuple[tuple[Batch, ...], tuple[dict, ...]]:
-    """A task's trajectory [steps, A * E, ...] as one Batch and one log per algorithm."""
+  # --- the parallel protocol ---------------------------------------------------------------------
+  def _fresh(self, i: int, key):
+    """Task i's A * E worlds at a fresh reset, and their episodes' returns so far (0)."""
     A, E = len(self.algos), self.config.num_envs
-    obs, actions, rewards, terminated, valid, success, nonfinite = (
-        x.reshape(x.shape[0], A, E, *x.shape[2:]) for x in traj)
+    return jax.vmap(self.envs[i].reset)(jnp.tile(jax.random.split(key, E), A)), jnp.zeros(A * E)
+
+  def _segments(self, params, worlds, task_keys, training):
+    """parallel: every task's A * E worlds advance unroll_length steps from where they stopped,
+    in one scan, each restarting from a fresh reset (the same E reset keys for every algorithm,
+    as under the paper's protocol) after the step its episode ends in, or its physics went
+    non-finite (which freezes that seed: a NaN world kept on would hold a solver at its
+    iteration limit). Returns per task (batches, logs) and the worlds to carry on from."""
+    T, alive = self.config.unroll_length, self._alive(training)
+    keys = jnp.stack([jax.random.split(k, T) for k in task_keys], axis=1)   # [steps, tasks]
+
+    def step(carry, keys):
+      new, outs = [], []
+      for i, (state, so_far) in enumerate(carry):
+        k_act, k_reset = jax.random.split(keys[i])
+        action = self._act(params, i, (state, alive), k_act)
+        nxt = jax.vmap(self.envs[i].step)(state, action)
+        _, out = self._record((state, alive), action, nxt)
+        so_far = so_far + nxt.reward
+        ended = jnp.maximum(nxt.done, nxt.metrics["nonfinite"])
+        out.update(end_obs=nxt.obs, ended=ended * alive, episode_return=so_far)
+        fresh, zero = self._fresh(i, k_reset)
+        restart = lambda f, n: jnp.where(ended.reshape(ended.shape + (1,) * (n.ndim - 1)) > 0, f, n)
+        new.append((jax.tree.map(restart, fresh, nxt), jnp.where(ended > 0, zero, so_far)))
+        outs.append(out)
+      return tuple(new), tuple(outs)
+
+    worlds, traj = jax.lax.scan(step, worlds, keys)
+    return [self._batches(traj[i], worlds[i][0].obs) for i in range(len(self.specs))], worlds
+
+  # --- from trajectories to batches and logs ----------------------------------------------------
+  def _batches(self, traj: dict, last_obs) -> tuple[tuple[Batch, ...], tuple[dict, ...]]:
+    """A task's trajectory (each entry [steps, A * E, ...]) as one Batch and one log per algorithm.
+    Under the paper's protocol nothing restarts inside a batch: a transition's successor is the
+    next step's state (end_obs = obs[1:]), and each world plays one episode."""
+    A, E = len(self.algos), self.config.num_envs
+    traj = {k: x.reshape(x.shape[0], A, E, *x.shape[2:]) for k, x in traj.items()}
     last_obs = last_obs.reshape(A, E, -1)
     batches, logs = [], []
     # The physics keeps stepping after an episode ends (masked out by `valid`); should it go
@@ -218,51 +275,53 @@ class Trainer:
     # from them are made finite there. A non-finite value inside an episode is caught by
     # `nonfinite` below, which freezes that seed.
     finite = lambda x: jnp.nan_to_num(x, nan=0.0, posinf=0.0, neginf=0.0)
-    for a in range(A):
-      v = valid[:, a]
-      batches.append(Batch(finite(jnp.concatenate([obs[:, a], last_obs[None, a]])),
-                           jnp.where(v[..., None] > 0, actions[:, a], 0.0),
-                           finite(rewards[:, a]), terminated[:, a], v))
+    for a, algo in enumerate(self.algos):
+      v, rewards = traj["valid"][:, a], traj["rewards"][:, a]
+      obs = finite(jnp.concatenate([traj["obs"][:, a], last_obs[None, a]]))
+      end_obs = finite(traj["end_obs"][:, a]) if "end_obs" in traj else obs[1:]
+      batches.append(Batch(obs, jnp.where(v[..., None] > 0, traj["actions"][:, a], 0.0),
+                           finite(rewards) * algo.config.reward_scaling, traj["terminated"][:, a], v,
+                           traj["truncated"][:, a], end_obs))
       inside = lambda x: jnp.where(v > 0, x, 0.0)
-      logs.append({"return": inside(rewards[:, a]).sum(0).mean(),
-                   "success": inside(success[:, a]).max(0).mean(),
-                   "steps": v.sum(),
-                   "nonfinite": jnp.maximum(inside(nonfinite[:, a]).max(),
-                                            (~jnp.isfinite(inside(rewards[:, a]))).any())})
+      nonfinite = jnp.maximum(inside(traj["nonfinite"][:, a]).max(), (~jnp.isfinite(inside(rewards))).any())
+      if "ended" in traj:   # parallel: the episodes that ended in this update
+        ended = traj["ended"][:, a]
+        episodes = ended.sum()
+        per_episode = lambda x: jnp.where(ended > 0, x, 0.0).sum() / jnp.maximum(episodes, 1.0)
+        returns, success = per_episode(traj["episode_return"][:, a]), per_episode(traj["success"][:, a])
+      else:                 # paper: each training world's one episode
+        episodes = v[0].sum()
+        returns, success = inside(rewards).sum(0).mean(), inside(traj["success"][:, a]).max(0).mean()
+      logs.append({"return": returns, "success": success, "episodes": episodes, "steps": v.sum(),
+                   "nonfinite": nonfinite})
     return tuple(batches), tuple(logs)
 
   def _update(self, state: TrainState, _):
     key, *task_keys = jax.random.split(state.key, len(self.specs) + 1)
+    training = state.failure == 0
     # per_task[i] = (batches per algorithm, logs per algorithm)
-    per_task = self._rollouts(state.params, task_keys, state.failure == 0)
-
-    def total_loss(params):
-      losses = tuple(algo.loss(params[a], tuple(b[a] for b, _ in per_task))
-                     for a, algo in enumerate(self.algos))
-      return sum(l for l, _ in losses), losses
-
-    grads, losses = jax.grad(total_loss, has_aux=True)(state.params)
-    # NaN guard, per algorithm: a non-finite physics state, reward, loss or gradient freezes
-    # that algorithm's parameters at their last finite values and records the update (1-based).
-    finite = jnp.stack([
-        jnp.isfinite(losses[a][0])
-        & jnp.all(jnp.stack([jnp.isfinite(g).all() for g in jax.tree.leaves(grads[a])]))
-        & ~jnp.any(jnp.stack([logs[a]["nonfinite"] > 0 for _, logs in per_task]))
-        for a in range(len(self.algos))])
+    if self.config.protocol == "parallel":
+      per_task, worlds = self._segments(state.params, state.envs, task_keys, training)
+    else:
+      per_task, worlds = self._rollouts(state.params, task_keys, training), state.envs
+    k_update = jax.random.fold_in(key, 1)   # a stream of its own (PPO's minibatches), beside the env draws
     update = state.update + 1
-    failure = jnp.where((state.failure == 0) & ~finite, update, state.failure)
-    params, opt_state = [], []
-    for a in range(len(self.algos)):
-      updates, opt = self.optimizer.update(grads[a], state.opt_state[a], state.params[a])
-      new = (optax.apply_updates(state.params[a], updates), opt)
-      old = (state.params[a], state.opt_state[a])
-      p, o = jax.tree.map(lambda n, o: jnp.where(failure[a] == 0, n, o), new, old)
-      params.append(p), opt_state.append(o)
-    params, opt_state = tuple(params), tuple(opt_state)
-    logs = tuple({"tasks": tuple(logs[a] for _, logs in per_task),
-                  "loss": jnp.where(finite[a], losses[a][0], jnp.nan)}
+    params, opt_state, failure, losses = [], [], [], []
+    for a, algo in enumerate(self.algos):
+      new_params, new_opt, loss, _ = algo.update(state.params[a], state.opt_state[a],
+                                                 tuple(b[a] for b, _ in per_task), jax.random.fold_in(k_update, a))
+      # NaN guard, per algorithm: a non-finite physics state, reward, loss or update freezes
+      # that algorithm's parameters at their last finite values and records the update (1-based).
+      finite = (jnp.isfinite(loss) & jnp.all(jnp.stack([jnp.isfinite(x).all() for x in jax.tree.leaves(new_params)]))
+                & ~jnp.any(jnp.stack([logs[a]["nonfinite"] > 0 for _, logs in per_task])))
+      failed = jnp.where((state.failure[a] == 0) & ~finite, update, state.failure[a])
+      keep = lambda n, o: jnp.where(failed == 0, n, o)
+      params.append(jax.tree.map(keep, new_params, state.params[a]))
+      opt_state.append(jax.tree.map(keep, new_opt, state.opt_state[a]))
+      failure.append(failed), losses.append(jnp.where(finite, loss, jnp.nan))
+    logs = tuple({"tasks": tuple(logs[a] for _, logs in per_task), "loss": losses[a]}
                  for a in range(len(self.algos)))
-    return TrainState(params, opt_state, key, update, failure), logs
+    return TrainState(tuple(params), tuple(opt_state), key, update, jnp.stack(failure), worlds), logs
 
   def _run_chunk(self, state: TrainState, updates: int | None = None):
     """`config.chunk` updates for every seed; logs stacked as [seeds, updates, ...]."""

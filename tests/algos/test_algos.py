@@ -21,16 +21,22 @@ TASKS = [envs.parse_task(f"reacher-{n}") for n in (2, 3, 4)]
 
 def fake_batch(task, key, T=7, E=3):
   k = jax.random.split(key, 4)
-  return Batch(obs=jax.random.normal(k[0], (T + 1, E, task.observation_size)),
+  obs = jax.random.normal(k[0], (T + 1, E, task.observation_size))
+  return Batch(obs=obs,
                actions=jax.random.normal(k[1], (T, E, task.action_size)),
                rewards=jax.random.normal(k[2], (T, E)),
                terminated=(jax.random.uniform(k[3], (T, E)) < 0.2).astype(jnp.float32),
-               valid=jnp.ones((T, E)))
+               valid=jnp.ones((T, E)), truncated=jnp.zeros((T, E)), end_obs=obs[1:])
+
+
+def episode_advantages(r, v, d, n, gamma):
+  """core.advantages of one episode with no time limit inside: v holds V(s_0..s_T)."""
+  return core.advantages(r, v[:-1], v[1:], d, jnp.zeros_like(r), n, gamma)
 
 
 def test_unknown_algorithm_lists_the_valid_ones():
-  with pytest.raises(ValueError, match="valid algorithms: a2c, mtac, distral-1col, distral-2col"):
-    algos.make("ppo", Config(), TASKS)
+  with pytest.raises(ValueError, match="valid algorithms: a2c, mtac, distral-1col, distral-2col, ppo"):
+    algos.make("trpo", Config(), TASKS)
 
 
 def test_shared_critic_sees_the_zero_padded_layout():
@@ -75,7 +81,7 @@ def test_mtac_actor_gradient_follows_eq_9(alpha):
     return algo.critic_net().apply(critic_params, obs)
 
   def adv(v):
-    return jax.vmap(lambda r, vv, d: core.advantages(r, vv, d, 3, 0.9)[0], in_axes=1, out_axes=1)(
+    return jax.vmap(lambda r, vv, d: episode_advantages(r, vv, d, 3, 0.9)[0], in_axes=1, out_axes=1)(
         batch.rewards, v, batch.terminated)
 
   a_own = adv(values(params["tasks"][i]["critic"], batch.obs))
@@ -165,11 +171,11 @@ def test_a_variant_overrides_only_its_own_config_fields():
   assert algos.make("mtac", base, specs).config == MTACConfig(seeds=3)
   assert algos.make("a2c", MTACConfig(seeds=3, alpha=0.1), specs).config == base   # alpha: not A2C's
   with pytest.raises(ValueError, match="field one of mtac's settings .*alpha"):
-    algos.parse_variant("mtac@learning_rate=1")    # the trainer's, shared by the whole program
+    algos.parse_variant("mtac@seeds=1")            # the trainer's, shared by the whole program
   with pytest.raises(ValueError, match="a2c's settings"):
     algos.parse_variant("a2c@alpha=0")             # A2C reads no alpha: it would be A2C again
   with pytest.raises(ValueError, match="valid algorithms"):
-    algos.parse_variant("ppo@alpha=1")
+    algos.parse_variant("trpo@alpha=1")
   with pytest.raises(ValueError, match="alpha must be in"):
     algos.make("mtac@alpha=2", base, specs)
   with pytest.raises(ValueError, match="alpha takes a number, got 'x'"):
@@ -196,7 +202,8 @@ def test_a_new_algorithm_brings_its_own_hyperparameters_in_its_own_class(monkeyp
     Config = ClippedConfig
 
   monkeypatch.setitem(algos.ALGOS, "clipped", Clipped)
-  assert Clipped.settings() == ("n_step", "gamma", "init_log_std", "entropy_coef", "clip", "normalise")
+  assert Clipped.settings() == ("n_step", "gamma", "init_log_std", "entropy_coef", "learning_rate",
+                                "normalize_advantages", "reward_scaling", "clip", "normalise")
   assert algos.make("clipped@clip=0.1", Config(), TASKS).config == ClippedConfig(clip=0.1)
   assert algos.parse_variant("clipped@normalise=True") == ("clipped", {"normalise": True})
   with pytest.raises(ValueError, match="normalise takes true or false, got '1'"):
@@ -274,7 +281,7 @@ def test_distral_critic_learns_teh_et_al_regularised_reward(name):
   np.testing.assert_allclose(algo.regularised_rewards(params, i, batch), expected, rtol=1e-4, atol=1e-5)
 
   values = algo.critic_net().apply(params["tasks"][i]["critic"], batch.obs)
-  target = jax.vmap(lambda r, v, d: core.advantages(r, v, d, 3, 0.9)[1], in_axes=1, out_axes=1)(
+  target = jax.vmap(lambda r, v, d: episode_advantages(r, v, d, 3, 0.9)[1], in_axes=1, out_axes=1)(
       jnp.asarray(expected, jnp.float32), values, batch.terminated)
   _, metrics = algo.loss(params, batches)
   np.testing.assert_allclose(metrics[f"critic_loss_{i}"], np.mean((values[:-1] - target) ** 2), rtol=1e-4)
@@ -319,7 +326,7 @@ def test_distral_2col_trains_pi0_through_the_composed_policy_and_the_distillatio
       obs, valid = batch.obs[:-1], batch.valid
       rewards = algo.regularised_rewards(params, i, batch)          # a constant (Eq. 1)
       values = algo.critic_net().apply(params["tasks"][i]["critic"], batch.obs)
-      adv = jax.vmap(lambda r, v, d: core.advantages(r, v, d, 3, 0.9)[0], in_axes=1, out_axes=1)(
+      adv = jax.vmap(lambda r, v, d: episode_advantages(r, v, d, 3, 0.9)[0], in_axes=1, out_axes=1)(
           rewards, values, batch.terminated)
       pi0 = algo.distilled({**params, "distilled": distilled}, i, obs)
       own = algo.actor_net(task, 0.5 * np.log(b / (1 - a))).apply(params["tasks"][i]["actor"], obs)
@@ -362,7 +369,7 @@ def test_distral_2col_starts_at_the_common_initial_std():
 def test_distral_rejects_coefficients_it_cannot_use():
   with pytest.raises(ValueError, match="distral-2col needs ent_coef > 0"):
     algos.make("distral-2col", DistralConfig(ent_coef=0.0), TASKS).init(jax.random.key(0))
-  with pytest.raises(ValueError, match="kl_coef >= 0"):
+  with pytest.raises(ValueError, match=r"kl_coef must be in \[0, inf\)"):
     algos.make("distral-1col@kl_coef=-1", Config(), TASKS)
   # 1col composes nothing, so both coefficients at 0 (A2C beside an idle pi_0) is fine.
   algos.make("distral-1col@kl_coef=0@ent_coef=0", Config(), TASKS).init(jax.random.key(0))

@@ -1,0 +1,163 @@
+"""PPO (Schulman et al. 2017), the single-task reference every other algorithm is read against.
+
+Per task an independent actor-critic, as A2C's (nothing is shared, so it is single-task PPO run
+side by side), on the paper's networks, with what PPO adds: GAE(lambda) advantages, the clipped
+surrogate, several epochs of minibatch steps on each update's batch, each task's gradient clipped
+to its own global norm, advantages normalised per minibatch, and observations normalised by
+running statistics of everything the task has seen (the policy acts on the normalised
+observation too). The details follow Brax's PPO (brax/training/agents/ppo) where it has one:
+the value loss is unclipped, the statistics are updated from the batch before its epochs.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import jax
+import jax.numpy as jnp
+import optax
+
+from algos import core, nets
+from algos.base import Algorithm, Batch, register
+from algos.config import Config, setting
+
+
+@dataclasses.dataclass(frozen=True)
+class PPOConfig(Config):
+  clip_epsilon: float = setting(0.2, "(0, inf)")
+  gae_lambda: float = setting(0.95, "[0, 1]")
+  epochs: int = setting(4, "[1, inf]")           # passes over each update's batch
+  minibatches: int = setting(4, "[1, inf]")      # per epoch, per task
+  value_coef: float = setting(0.5, "[0, inf)")
+  max_grad_norm: float = setting(0.5, "(0, inf)")   # per task's gradient
+  normalize_observations: bool = True
+
+
+def _masked_moments(x, mask):
+  """(count, mean, M2) of the rows of x [N, D] where mask [N] is 1."""
+  w = mask[:, None]
+  count = mask.sum()
+  mean = (w * x).sum(0) / jnp.maximum(count, 1.0)
+  return count, mean, (w * (x - mean) ** 2).sum(0)
+
+
+@register("ppo")
+class PPO(Algorithm):
+  Config = PPOConfig
+  shares_across_tasks = False
+  # GAE replaces the n-step window, and PPO normalises advantages per minibatch always: neither
+  # n_step nor normalize_advantages is among its settings.
+  common_settings = ("gamma", "init_log_std", "entropy_coef", "learning_rate", "reward_scaling")
+
+  def init(self, key):
+    keys = jax.random.split(key, len(self.tasks))
+    def one(k, task):
+      size = task.observation_size
+      stats = {"count": jnp.zeros(()), "mean": jnp.zeros(size), "m2": jnp.zeros(size)}
+      return {**self.init_actor_critic(k, task), "obs_stats": stats}
+    return {"tasks": tuple(one(k, t) for k, t in zip(keys, self.tasks))}
+
+  # --- observation normalisation -------------------------------------------------------------
+  def normalize(self, params, i, obs):
+    if not self.config.normalize_observations:
+      return obs
+    stats = jax.lax.stop_gradient(params["tasks"][i]["obs_stats"])
+    # A constant entry (the target's x, y) has variance 0: the floor keeps it at 0, not 0/0.
+    std = jnp.maximum(jnp.sqrt(stats["m2"] / jnp.maximum(stats["count"], 1.0)), 1e-3)
+    scaled = jnp.clip((obs - stats["mean"]) / std, -10.0, 10.0)
+    return jnp.where(stats["count"] > 0, scaled, obs)   # before any data: the raw observation
+
+  def with_stats(self, params, batches):
+    """params with each task's statistics merged with its batch's valid observations (Chan et
+    al.'s parallel update of mean and M2)."""
+    tasks = []
+    for p, b in zip(params["tasks"], batches):
+      n, mean, m2 = _masked_moments(b.obs[:-1].reshape(-1, b.obs.shape[-1]), b.valid.reshape(-1))
+      s = p["obs_stats"]
+      total = s["count"] + n
+      delta = mean - s["mean"]
+      merged = {"count": total, "mean": s["mean"] + delta * n / jnp.maximum(total, 1.0),
+                "m2": s["m2"] + m2 + delta ** 2 * s["count"] * n / jnp.maximum(total, 1.0)}
+      tasks.append({**p, "obs_stats": merged})
+    return {**params, "tasks": tuple(tasks)}
+
+  # --- the policy and value ------------------------------------------------------------------
+  def policy(self, params, i, obs):
+    return self.actor_net(self.tasks[i]).apply(params["tasks"][i]["actor"], self.normalize(params, i, obs))
+
+  def value(self, params, i, obs):
+    return self.critic_net().apply(params["tasks"][i]["critic"], self.normalize(params, i, obs))
+
+  # --- the update ----------------------------------------------------------------------------
+  def optimizer(self):
+    return optax.adam(self.config.learning_rate)
+
+  def samples(self, params, i, batch: Batch) -> dict:
+    """Task i's transitions flattened to [T * E]: what the epochs draw minibatches from, with the
+    behaviour policy's log-probabilities and GAE advantages under the parameters that acted."""
+    c = self.config
+    values = self.value(params, i, batch.obs)
+    next_values = jnp.where(batch.truncated > 0, self.value(params, i, batch.end_obs), values[1:])
+    adv, target = jax.vmap(
+        lambda r, v, nv, d, t: core.gae(r, v, nv, d, t, c.gamma, c.gae_lambda), in_axes=1, out_axes=1)(
+        batch.rewards, values[:-1], next_values, batch.terminated, batch.truncated)
+    logp = nets.log_prob(*self.policy(params, i, batch.obs[:-1]), batch.actions)
+    flat = lambda x: x.reshape((-1,) + x.shape[2:])
+    return {"obs": flat(batch.obs[:-1]), "actions": flat(batch.actions), "logp": flat(logp),
+            "adv": flat(adv), "target": flat(target), "valid": flat(batch.valid)}
+
+  def task_loss(self, params, i, mb: dict):
+    c = self.config
+    mean, log_std = self.policy(params, i, mb["obs"])
+    ratio = jnp.exp(nets.log_prob(mean, log_std, mb["actions"]) - mb["logp"])
+    adv = core.normalized(mb["adv"], mb["valid"])
+    surrogate = jnp.minimum(ratio * adv, jnp.clip(ratio, 1 - c.clip_epsilon, 1 + c.clip_epsilon) * adv)
+    ent = nets.entropy(log_std)
+    policy = -core.masked_mean(surrogate + c.entropy_coef * ent, mb["valid"])
+    value = core.masked_mean((self.value(params, i, mb["obs"]) - mb["target"]) ** 2, mb["valid"])
+    return policy + c.value_coef * value, (value, core.masked_mean(ent, mb["valid"]))
+
+  def loss(self, params, batches):
+    """The PPO loss of every task on its whole batch, at the behaviour parameters (ratio 1): what
+    one minibatch step of `update` descends, for a test or a single step."""
+    total, metrics = 0.0, {}
+    for i, batch in enumerate(batches):
+      loss, (value, ent) = self.task_loss(params, i, self.samples(params, i, batch))
+      total = total + loss
+      metrics[f"critic_loss_{i}"], metrics[f"entropy_{i}"] = value, ent
+    return total, metrics
+
+  def update(self, params, opt_state, batches, key):
+    c = self.config
+    samples = tuple(self.samples(params, i, b) for i, b in enumerate(batches))
+    params = self.with_stats(params, batches)
+    optimizer = self.optimizer()
+
+    def minibatch_step(carry, index):
+      params, opt_state = carry
+      def total(p):
+        terms = [self.task_loss(p, i, jax.tree.map(lambda x: x[idx], s))[0]
+                 for i, (s, idx) in enumerate(zip(samples, index))]
+        return sum(terms)
+      loss, grads = jax.value_and_grad(total)(params)
+      # Each task's gradient clipped by its own norm, so that the tasks stay independent agents.
+      grads = {**grads, "tasks": tuple(_clip(g, c.max_grad_norm) for g in grads["tasks"])}
+      updates, opt_state = optimizer.update(grads, opt_state, params)
+      return (optax.apply_updates(params, updates), opt_state), loss
+
+    def epoch(carry, k):
+      index = []
+      for i, s in enumerate(samples):   # every task its own shuffle, its own minibatch size
+        n = s["valid"].shape[0]
+        size = max(n // c.minibatches, 1)
+        perm = jax.random.permutation(jax.random.fold_in(k, i), n)[: size * min(c.minibatches, n)]
+        index.append(perm.reshape(-1, size))
+      return jax.lax.scan(minibatch_step, carry, tuple(index))
+
+    (params, opt_state), losses = jax.lax.scan(epoch, (params, opt_state), jax.random.split(key, c.epochs))
+    return params, opt_state, losses.mean(), {}
+
+
+def _clip(grads, max_norm: float):
+  norm = optax.global_norm(grads)
+  return jax.tree.map(lambda g: g * jnp.minimum(1.0, max_norm / (norm + 1e-12)), grads)
