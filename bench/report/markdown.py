@@ -3,6 +3,7 @@ and the headline block of the repository's README.md. Text only: the numbers com
 
 from __future__ import annotations
 
+import sys
 from collections import defaultdict
 
 import envs
@@ -18,6 +19,7 @@ FINAL = (f"Final success: the mean of the last {stats.FINAL_FRACTION:.0%} of eac
 # The repository README's headline: this backend's runs (MuJoCo C, the reference physics every
 # other backend is checked against: `bench parity`), where it has any.
 HEADLINE_BACKEND = "mujoco"
+README_LINES = 80   # results/README.md: one screen
 README_START, README_END = "<!-- headline: written by `python -m bench leaderboard` -->", "<!-- /headline -->"
 
 
@@ -59,11 +61,17 @@ def results_readme(res: Results) -> str:
         continue
       tasks = _tasks(cells)
       algos_ = sorted({a for a, _ in cells}, key=labels.algo_order)
-      lines += [f"**{backend}** ({_protocols(cells)})", ""]
+      lines += [f"### {backend} ({_protocols(cells)})"]   # a table may follow a heading directly: one line less
       lines += _table(["algorithm"] + tasks, [[_name(a)] + [format_ci(cells[(a, t)].mean(), cells[(a, t)].ci())
                                                              if (a, t) in cells else "-" for t in tasks] for a in algos_])
   if not views.kinds(runs):
     lines += ["No full runs yet.", ""]
+  if res.left_out:
+    why = defaultdict(int)
+    for x in res.left_out:
+      why[_left_out_kind(x.reason)] += 1
+    lines += [f"Left out: {', '.join(f'{n} file(s) {w}' for w, n in sorted(why.items()))} "
+              "([provenance](details/provenance.md) names each and why).", ""]
   lines += claims_grid(runs)
   speed = speed_tables.headline(list(res.speed))
   if speed:
@@ -78,7 +86,18 @@ def results_readme(res: Results) -> str:
             "- [speed](details/speed.md), [provenance](details/provenance.md) (devices, versions, code; runs left "
             "out or in progress)" + (", [learnability](details/learnability.md)" if learnability_rows(runs) else ""),
             "- [plots/](plots/): learning curves in the paper's layout, backend comparisons, speed", ""]
+  if len(lines) > README_LINES:   # one screen: say so where it is made rather than let it grow
+    print(f"warning: results/README.md has {len(lines)} lines, more than {README_LINES}", file=sys.stderr)
   return "\n".join(lines).rstrip() + "\n"
+
+
+def _left_out_kind(reason: str) -> str:
+  """A left-out file's reason in a few words, to count them by (load.py words each reason)."""
+  for words, kind in ((" revision ", "of another task revision"), ("no longer defines", "of a task no longer defined"),
+                      ("non-finite before", "with nothing to score")):
+    if words in reason:
+      return kind
+  return "unreadable or damaged"
 
 
 def claims_grid(runs) -> list[str]:
