@@ -14,7 +14,9 @@ from bench.report import figures, labels, markdown
 from bench.report.errors import NothingToPlot
 from bench.report.load import Results, load
 
-README = results.ROOT.parent / "README.md"
+# The repository's own README and results folder (not ./results of wherever the command runs).
+CODE_ROOT = Path(__file__).resolve().parents[2]
+README = CODE_ROOT / "README.md"
 
 
 def leaderboard_files(res: Results) -> dict[str, str]:
@@ -36,7 +38,7 @@ def leaderboard(path: str | Path, readme: Path | None = None, render=leaderboard
   more go (the folder is generated)."""
   res = load(path)
   files = render(res)
-  readme = readme if readme is not None else (README if res.root.resolve() == results.ROOT else None)
+  readme = readme if readme is not None else (README if res.root.resolve() == CODE_ROOT / "results" else None)
   readme_text = None
   if readme is not None and readme.exists():
     old = readme.read_text()

@@ -24,8 +24,9 @@ README_START, README_END = "<!-- headline: written by `python -m bench leaderboa
 
 
 def _where(res: Results) -> str:
-  from bench import results
-  return "results/" if res.root.resolve() == results.ROOT else f"{res.root}/"
+  """The results folder as the files name it: "results/" for the repository's own."""
+  from pathlib import Path
+  return "results/" if res.root.resolve() == Path(__file__).resolve().parents[2] / "results" else f"{res.root}/"
 
 
 def _table(header, rows) -> list[str]:

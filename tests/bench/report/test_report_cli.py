@@ -141,20 +141,20 @@ def test_readme_headline_is_spliced_between_its_markers(root, tmp_path_factory):
 def test_the_committed_report_fits_its_budgets():
   """README.md at most 6 KB, results/README.md one screen (80 lines), its first code block the two
   commands .ci/run executes."""
-  top = results.ROOT.parent
+  top = build.CODE_ROOT
   readme = (top / "README.md").read_text()
   assert len(readme.encode()) <= 6 * 1024
   assert readme.split("```bash\n", 1)[1].split("```", 1)[0].splitlines() == [
       'python3 -m venv .venv && . .venv/bin/activate && pip install -e ".[test]" && python -m bench run --quick',
       ". .venv/bin/activate && python -m pytest"]
-  assert len((results.ROOT / "README.md").read_text().splitlines()) <= 80
+  assert len((top / "results" / "README.md").read_text().splitlines()) <= markdown.README_LINES
 
 
 def test_speed_constants_match_bench_speed():
   """speed_tables copies two names of bench/speed.py so that a report never imports brax."""
   import re
   from bench.report import speed_tables
-  src = (results.ROOT.parent / "bench" / "speed.py").read_text()
+  src = (build.CODE_ROOT / "bench" / "speed.py").read_text()
   assert re.search(r'^ROLLOUT = "([^"]+)"', src, re.M).group(1) == speed_tables.ROLLOUT
   assert re.search(r'^DEFAULT_BATCHES = "([^"]+)"', src, re.M).group(1) == speed_tables.DEFAULT_BATCHES
 
@@ -174,7 +174,7 @@ def _imports(path):
 def test_no_import_circle_under_bench_and_no_speed_module_in_the_report():
   """The report never imports bench/speed.py (and with it mujoco.rollout); no module of bench/
   imports, through others, itself."""
-  top = results.ROOT.parent
+  top = build.CODE_ROOT
   mods = {".".join(p.relative_to(top).with_suffix("").parts).removesuffix(".__init__"): p
           for p in (top / "bench").rglob("*.py")}
   graph = {m: {i for i in _imports(p) if i in mods and i != m} for m, p in mods.items()}
