@@ -122,3 +122,15 @@ def test_probability_of_improvement_per_family_and_baseline():
   assert set(got) == {"a2c", "distral-1col", "distral-2col"}
   assert got["a2c"].estimate > 0.95 and got["a2c"].score == "success"
   assert 0.2 < got["distral-1col"].estimate < 0.8
+
+
+def test_learnability_reads_env_steps_to_each_level_for_the_single_task_reference():
+  from bench.report import markdown
+  doc = fake_run("ppo", seeds=6, points=20, config={"protocol": "parallel", "num_envs": 8, "env_steps": 2000})
+  for c in doc["curves"].values():
+    c["env_steps"] = [100.0 * (i + 1) for i in range(20)]
+    c["success"] = [[min(1.0, i / 10 + 0.01) for i in range(20)]] * 6   # 0.5 from point 5 on, 0.9 from point 9
+  [row, *_] = markdown.learnability_rows([Run.from_doc(doc), *runs_of({"mtac": 0.9})])
+  assert row.task == "reacher-2" and row.run.algo == "ppo"
+  assert (row.reached(0.5, "steps"), row.reached(0.9, "steps")) == (600, 1000)
+  assert row.mean() == pytest.approx(1.0)
