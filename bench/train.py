@@ -11,6 +11,7 @@ import argparse
 import dataclasses
 import hashlib
 import json
+import signal
 import sys
 import time
 from pathlib import Path
@@ -25,6 +26,8 @@ from algos.config import Config
 from algos.train import Trainer, check_placement
 from bench import checkpoint, results
 from bench.cli import UsageError, positive_int, refuse_repeats, seed_int
+from bench.errors import CheckpointError, RunInterrupted
+from bench.run import lock, memory, paths
 
 CURVE_POINTS = 200   # curves are stored as the mean over this many equal bins of episodes
 
@@ -72,18 +75,33 @@ def checkpoint_path(job: Job, out_dir: Path, checkpoint_dir: Path | None = None)
 
 def refuse_to_start_over(checkpoints: list[Path], resume: bool) -> None:
   """Without --resume a run would start over and overwrite its checkpoint after the first chunk,
-  losing what the cut-short run trained: refused, before anything runs."""
+  losing what the cut-short run trained: refused, before anything runs. A damaged checkpoint is
+  named as such (CheckpointError), with or without --resume: --resume could not read it."""
   found = [str(p) for p in checkpoints if p.exists()]
+  for p in found:
+    checkpoint.read_meta(Path(p))
   if found and not resume:
     raise UsageError(f"{', '.join(found)} {'holds a run' if len(found) == 1 else 'hold runs'} cut short: "
                      "pass --resume to continue from there, or delete the file(s) to start over")
 
 
-def train(job: Job, out_dir: Path = results.ROOT / "runs", checkpoint_dir: Path | None = None,
+def train(job: Job, out_dir: Path | None = None, checkpoint_dir: Path | None = None,
           resume: bool = False, progress: bool = True) -> list[Path]:
+  """Train `job`, writing one results file per algorithm into `out_dir` (default: the runs/ of
+  bench.run.paths.default_root()). Everything that can be checked is checked before the compile:
+  the output folders, the run's lock (one process per run id), the checkpoint, the memory. SIGINT
+  and SIGTERM end it with RunInterrupted, naming the update reached and the resume command."""
+  out_dir = Path(out_dir) if out_dir is not None else paths.default_root() / "runs"
+  ckpt = checkpoint_path(job, out_dir, checkpoint_dir)
+  paths.check_writable(out_dir, "--out")
+  paths.check_writable(ckpt.parent, "--checkpoint-dir")
+  with lock.held(ckpt.with_suffix(".lock"), job.run_id), _Signals() as signals:
+    return _train(job, out_dir, ckpt, resume, progress, signals)
+
+
+def _train(job: Job, out_dir: Path, ckpt: Path, resume: bool, progress: bool, signals=None) -> list[Path]:
   cfg = job.config
   finished = [Path(out_dir) / f"{algos.slug(spec)}_{job.run_id}.json" for spec in job.algos]
-  ckpt = checkpoint_path(job, out_dir, checkpoint_dir)
   # Results are written only when a run ends, and its checkpoint is deleted only after that: a
   # checkpoint beside results is a newer run of the same id cut short (or one killed between the
   # two), so it is resumed, never taken as finished.
@@ -93,8 +111,10 @@ def train(job: Job, out_dir: Path = results.ROOT / "runs", checkpoint_dir: Path 
   refuse_to_start_over([ckpt], resume)
   held = checkpoint.read_meta(ckpt).get("run_id", job.run_id) if resume and ckpt.exists() else job.run_id
   if held != job.run_id:   # refused before anything is built
-    raise ValueError(f"{ckpt} holds run {held}, not {job.run_id}: it was copied or renamed; give the run's "
-                     "own checkpoint, or delete it to start over")
+    raise CheckpointError(ckpt, f"holds run {held}, not {job.run_id}: it was copied or renamed",
+                          "give the run's own checkpoint, or delete it to start over")
+  if resume and not ckpt.exists():
+    refuse_other_arguments(job, ckpt)
   # As few chunks of at most cfg.chunk updates as cover the run, all of one size (one compiled
   # program); the last chunk overshoots by less than one update per chunk, and the overshoot
   # is cut from the logs.
@@ -102,6 +122,20 @@ def train(job: Job, out_dir: Path = results.ROOT / "runs", checkpoint_dir: Path 
   chunk = -(-cfg.updates // n_chunks)
   trainer = Trainer(dataclasses.replace(cfg, chunk=chunk), job.algos, job.tasks, job.backend, job.devices,
                     share_world=job.share_world)
+  refuse_what_does_not_fit(trainer, job.devices)
+  done = [0]   # updates in `logs` so far, for the interrupt's message
+  try:
+    return _run(job, trainer, out_dir, ckpt, resume, progress, n_chunks, chunk, done)
+  except BaseException as e:
+    # The signal's exception, or whatever it became when it landed inside a host callback of the
+    # compiled program (the mujoco backend's physics: XLA reports it as an INTERNAL error).
+    signum = signals.received if signals is not None else None
+    if signum is None and not isinstance(e, KeyboardInterrupt):
+      raise
+    raise _interrupted(signum or signal.SIGINT, job, ckpt, done[0], n_chunks * chunk) from None
+
+
+def _run(job, trainer, out_dir, ckpt, resume, progress, n_chunks, chunk, done) -> list[Path]:
   state = trainer.init(jax.random.key(job.seed))
   logs: list = []
   started = time.perf_counter()
@@ -124,6 +158,7 @@ def train(job: Job, out_dir: Path = results.ROOT / "runs", checkpoint_dir: Path 
     abstract = jax.eval_shape(trainer.run_chunk, state)[1]
     state, logs, meta = checkpoint.load(ckpt, state, lambda n: [abstract] * n)
     logs = list(logs)
+    done[0] = len(logs) * chunk
     earlier = {k: meta.get(k, v) for k, v in earlier.items()}
     print(f"resumed {job.run_id} at update {meta['chunks_done'] * chunk} of {n_chunks * chunk}")
     # The last session's code: "sources" and "commits" list each distinct one once, in first-seen
@@ -160,6 +195,7 @@ def train(job: Job, out_dir: Path = results.ROOT / "runs", checkpoint_dir: Path 
     if compile_s is None:
       compile_s = time.perf_counter() - t0
     logs.append(chunk_logs)
+    done[0] = len(logs) * chunk
     bar.set_postfix(_postfix(job, chunk_logs), refresh=False)
     bar.update(chunk)
     if len(logs) < n_chunks:   # every run can be resumed after a kill (--resume)
@@ -168,6 +204,7 @@ def train(job: Job, out_dir: Path = results.ROOT / "runs", checkpoint_dir: Path 
                                           "sources": sources, "cards": cards, "session_devices": session_devices,
                                           "sessions": earlier["sessions"] + 1,
                                           "last_source": source, "last_commit": commit, "software": software,
+                                          "job": job_description(job), "command": results.command_line(),
                                           "wall_s": earlier["wall_s"] + time.perf_counter() - started})
   bar.close()
   failure = np.asarray(state.failure)   # [seeds, algos]
@@ -178,12 +215,103 @@ def train(job: Job, out_dir: Path = results.ROOT / "runs", checkpoint_dir: Path 
             "this_session_s": round(session, 2), "chunks_this_session": len(logs) - resumed_at,
             "first_chunk_with_compile_s": round(compile_s or 0.0, 2), "commits": commits,
             "sources": sources, "cards": cards, "session_devices": session_devices}
-  paths = _write(job, trainer, logs, failure, state.params, timing, out_dir)
-  for path in paths:
-    print(f"wrote {path}")
+  written, summary = _write(job, trainer, logs, failure, state.params, timing, out_dir)
+  # The run is finished once its results are written: its checkpoint goes before anything is
+  # printed, so that nothing that happens to stdout can leave it looking cut short.
   if ckpt.exists() and len(logs) == n_chunks:
     ckpt.unlink()
-  return paths
+  for path in written:
+    print(f"wrote {path}")
+  print(summary)
+  return written
+
+
+def job_description(job: Job) -> dict:
+  """What a checkpoint records of the arguments that made its run (its id hashes them), so that
+  a --resume with other arguments can be told what differs."""
+  return {"algos": list(job.algos), "tasks": list(job.tasks), "backend": job.backend, "seed": job.seed,
+          "quick": job.reduced, "share_world": job.share_world, **job.config.to_dict()}
+
+
+def _differences(held: dict, given: dict) -> list[str]:
+  def text(v):
+    return ",".join(map(str, v)) if isinstance(v, (list, tuple)) else str(v)
+  return [f"{k} {text(held.get(k, '-'))} (given {text(given.get(k, '-'))})"
+          for k in sorted(held.keys() | given.keys()) if held.get(k) != given.get(k)]
+
+
+def refuse_other_arguments(job: Job, ckpt: Path) -> None:
+  """--resume found no checkpoint of this run: a checkpoint beside it of the same tasks is a run
+  of other arguments (other --seeds, --algo, ...), which the user most likely meant. Refused,
+  naming it, what differs and its own command; with none there, the run starts at update 0."""
+  what = job.run_id.split("_", 1)[0]
+  for other in sorted(ckpt.parent.glob(f"{what}_*.npz"), key=lambda p: -p.stat().st_mtime):
+    meta = checkpoint.read_meta(other)   # a damaged one is named (CheckpointError)
+    held = meta.get("job")
+    if held is None:   # from before checkpoints recorded their arguments: the id is all there is
+      differs = f"its arguments are not recorded; its id {meta.get('run_id', other.stem)} differs from {job.run_id}"
+    else:
+      differs = "it differs in " + "; ".join(_differences(held, job_description(job)))
+    command = f" (its command: {meta['command']} --resume)" if meta.get("command") else ""
+    raise UsageError(f"--resume: no checkpoint of run {job.run_id}, but {other} holds run {meta.get('run_id', other.stem)} "
+                     f"of these tasks: {differs}; to resume it, give its arguments{command}, or leave out "
+                     "--resume to start this run beside it")
+
+
+def refuse_what_does_not_fit(trainer: Trainer, devices: int) -> None:
+  """The memory estimate (bench/run/memory.py) against what this machine has free: a run that
+  would not fit is refused before the compile, with the largest seed count that fits."""
+  est = memory.estimate(trainer)
+  free, where = memory.available(devices)
+  need = est.base + est.per_seed * est.seeds / devices
+  if need > free:
+    fits = est.max_seeds(free, devices)
+    raise UsageError(f"--seeds {est.seeds}: this run needs about {need / 2**30:.1f} GiB per device by its estimate, "
+                     f"more than {where} ({free / 2**30:.1f} GiB usable); the most seeds that fit are {fits}"
+                     + ("" if fits else "; lower --num-envs or train fewer algorithms or tasks at once")
+                     + " (or split them over several runs with --seed)")
+
+
+class _Signals:
+  """For a run: SIGINT and SIGTERM both raise KeyboardInterrupt and are recorded (`received`), so
+  that the run ends alike on either, even where the exception is turned into another on its way
+  out of compiled code. Signals can be set in the main thread only; elsewhere nothing changes."""
+
+  def __init__(self):
+    self.received, self._previous = None, {}
+
+  def _handler(self, signum, frame):
+    self.received = signum
+    raise KeyboardInterrupt
+
+  def __enter__(self):
+    try:
+      self._previous = {s: signal.signal(s, self._handler) for s in (signal.SIGINT, signal.SIGTERM)}
+    except ValueError:   # not the main thread
+      self._previous = {}
+    return self
+
+  def __exit__(self, *exc):
+    for s, previous in self._previous.items():
+      signal.signal(s, previous)
+    return False
+
+
+def _interrupted(signum: int, job: Job, ckpt: Path, done: int, total: int) -> RunInterrupted:
+  """One line: the signal, the update reached, the checkpoint and the exact command to go on."""
+  name = signal.Signals(signum).name
+  command = results.command_line()
+  if "--resume" not in command.split():
+    command += " --resume"
+  if ckpt.exists():
+    try:
+      saved = checkpoint.read_meta(ckpt).get("updates_done", done)
+    except CheckpointError:
+      saved = "?"
+    where = f"{ckpt} holds update {saved}; resume with: {command}"
+  else:
+    where = f"no checkpoint yet (one is written after each chunk); start again with: {command}"
+  return RunInterrupted(f"{name}: run {job.run_id} stopped at update {done} of {total}; {where}", signum)
 
 
 def _progress_bar(job, total: int, initial: int, enabled: bool) -> tqdm:
@@ -220,9 +348,10 @@ def _postfix(job, chunk_logs) -> dict:
   for a, name in enumerate(job.algos):
     tasks = chunk_logs[a]["tasks"]
     played = [np.asarray(t["steps"]) > 0 for t in tasks]        # [seeds, updates] per task
-    def mean(key):
+    def mean(key):   # over the episodes that ended (the parallel protocol's updates end 0 or many)
       kept = np.concatenate([np.asarray(t[key])[m] for t, m in zip(tasks, played)])
-      return kept.mean() if kept.size else np.nan
+      weight = np.concatenate([np.asarray(t["episodes"])[m] for t, m in zip(tasks, played)])
+      return (kept * weight).sum() / weight.sum() if weight.sum() else np.nan
     frozen = int((~played[0][:, -1]).sum())
     out[name] = f"{mean('success'):.2f}/{mean('return'):.0f}" + (f" ({frozen} frozen)" if frozen else "")
   return out
@@ -239,11 +368,16 @@ def _stack(logs: list, path) -> np.ndarray:
   return np.concatenate([path(chunk) for chunk in logs], axis=1)
 
 
-def _bin(x: np.ndarray, points: int) -> tuple[np.ndarray, np.ndarray]:
-  """Mean over equal bins along axis 1; returns (bin ends as update counts, binned)."""
+def _bin(x: np.ndarray, points: int, weights: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+  """Mean over equal bins of updates along axis 1, each update weighted by `weights` (the
+  episodes that ended in it: under the parallel protocol an update may end none, or many);
+  returns (bin ends as update counts, binned), NaN in a bin where no episode ended."""
   n = x.shape[1]
+  w = np.ones_like(x) if weights is None else weights
   edges = np.unique(np.linspace(0, n, min(points, n) + 1).round().astype(int))
-  binned = np.stack([x[:, a:b].mean(axis=1) for a, b in zip(edges[:-1], edges[1:])], axis=1)
+  with np.errstate(invalid="ignore", divide="ignore"):
+    binned = np.stack([(x[:, a:b] * w[:, a:b]).sum(axis=1) / w[:, a:b].sum(axis=1)
+                       for a, b in zip(edges[:-1], edges[1:])], axis=1)
   return edges[1:], binned
 
 
@@ -255,7 +389,7 @@ def _json_curve(x: np.ndarray) -> list:
 def _write(job, trainer, logs, failure, params, timing, out_dir) -> list[Path]:
   cfg = trainer.config
   updates = min(cfg.updates, sum(np.asarray(l[0]["loss"]).shape[1] for l in logs)) if logs else 0
-  paths = []
+  written = []
   total_steps = 0.0
   for a, spec in enumerate(job.algos):
     algo, _ = algos.parse_variant(spec)
@@ -267,13 +401,21 @@ def _write(job, trainer, logs, failure, params, timing, out_dir) -> list[Path]:
           for s in np.flatnonzero(failure[:, a]):
             x[s, failure[s, a] - 1:] = np.nan
         return x
-      ends, ret = _bin(get("return"), CURVE_POINTS)
-      _, succ = _bin(get("success"), CURVE_POINTS)
+      ended = get("episodes", mask_frozen=False)   # [seeds, updates]: episodes that ended in each
+      ends, ret = _bin(get("return"), CURVE_POINTS, ended)
+      _, succ = _bin(get("success"), CURVE_POINTS, ended)
       # Every transition taken, the frozen seed's update that tripped the guard included (after
       # it, its worlds take none).
-      steps = float(get("steps", mask_frozen=False).sum())
+      per_update = get("steps", mask_frozen=False)
+      steps = float(per_update.sum())
       total_steps += steps
-      curves[task] = {"episodes": (ends * cfg.num_envs).tolist(),
+      # The x axes at each bin's end: episodes per task so far (the paper's axis: updates x
+      # num_envs under its protocol; under the parallel one the seeds' mean of those that ended),
+      # and env steps taken so far (the seeds' mean).
+      episodes_at = (ends * cfg.num_envs).tolist() if cfg.protocol == "paper" else [
+          round(float(x), 1) for x in ended.cumsum(1).mean(0)[ends - 1]]
+      curves[task] = {"episodes": episodes_at,
+                      "env_steps_at": [round(float(x)) for x in per_update.cumsum(1).mean(0)[ends - 1]],
                       "return": _json_curve(ret), "success": _json_curve(succ),
                       "env_steps": steps}
     fail = failure[:, a]
@@ -285,6 +427,7 @@ def _write(job, trainer, logs, failure, params, timing, out_dir) -> list[Path]:
         "backend": job.backend, "reduced": job.reduced, "seed": job.seed,
         "task_revisions": job.task_revisions,
         "config": algos.variant_config(spec, cfg).to_dict(), "updates": updates, "episodes_per_task": updates * cfg.num_envs,
+        "env_steps_per_task": updates * cfg.steps_per_update if cfg.protocol == "parallel" else None,
         "curves": curves,
         # Seeds frozen by the NaN guard: the update it fired at and the tasks whose physics or
         # reward went non-finite there (none listed: the loss or a gradient did).
@@ -300,7 +443,7 @@ def _write(job, trainer, logs, failure, params, timing, out_dir) -> list[Path]:
     # Seed 0's final parameters, for `bench render --run` (a few hundred kB at most): after every
     # update that ran, the last chunk's overshoot (fewer updates than there are chunks) included.
     checkpoint.save_tree(path.with_suffix(".params.npz"), jax.tree.map(lambda x: x[0], params[a]))
-    paths.append(path)
+    written.append(path)
   ran, compile_s = timing["chunks_this_session"], timing["first_chunk_with_compile_s"]
   after = timing["this_session_s"] - compile_s
   # The rate of this session's chunks after its first (the one that compiled): their own steps,
@@ -308,10 +451,10 @@ def _write(job, trainer, logs, failure, params, timing, out_dir) -> list[Path]:
   timed = sum(float(np.asarray(t["steps"]).sum()) for c in logs[len(logs) - ran + 1:] for log in c for t in log["tasks"])
   rate = (f"{timed / after:.3g} env-steps/s after it" if ran > 1 and after > 0
           else "one chunk only, no rate after compile")
-  print(f"{total_steps:.3g} env steps (inside episodes, all algorithms, tasks and seeds) in "
-        f"{timing['wall_s']:.1f} s in {timing['sessions']} process(es) (`--resume` joins them); this one ran {ran} chunk(s), "
-        f"{compile_s:.1f} s of it the first with compile; {rate}")
-  return paths
+  summary = (f"{total_steps:.3g} env steps (inside episodes, all algorithms, tasks and seeds) in "
+             f"{timing['wall_s']:.1f} s in {timing['sessions']} process(es) (`--resume` joins them); this one ran "
+             f"{ran} chunk(s), {compile_s:.1f} s of it the first with compile; {rate}")
+  return written, summary
 
 
 # --- command line ------------------------------------------------------------------------------
@@ -349,9 +492,9 @@ def add_parser(sub):
   group = p.add_mutually_exclusive_group()
   group.add_argument("--tasks", help="comma list of tasks")
   group.add_argument("--family", choices=sorted(envs.FAMILIES), help="the family's 2/3/4-link tasks")
-  p.add_argument("--out", default=str(results.ROOT / "runs"),
-                 help="the runs folder (default: results/runs/); `leaderboard --results` takes the "
-                      "folder above it")
+  p.add_argument("--out", default=str(paths.default_root() / "runs"),
+                 help=f"the runs folder (default: runs/ under {paths.DEFAULT_HELP}); `leaderboard --results` "
+                      "takes the folder above it")
   p.set_defaults(run=main)
 
 
