@@ -3,6 +3,7 @@ and the headline block of the repository's README.md. Text only: the numbers com
 
 from __future__ import annotations
 
+import re
 import sys
 from collections import defaultdict
 
@@ -54,17 +55,7 @@ def _protocols(cells) -> str:
 def results_readme(res: Results) -> str:
   runs = res.runs
   lines = ["# linkarm results", "", DO_NOT_EDIT.format(where=_where(res)) + " " + FINAL + ".", ""]
-  for kind in views.kinds(runs):
-    lines += [f"## Final success per backend ({'the paper' if kind == 'paper' else 'the parallel'} protocol)", ""]
-    for backend in views.backends(runs, label=True):
-      cells = views.headline(runs, backend, kind)
-      if not cells:
-        continue
-      tasks = _tasks(cells)
-      algos_ = sorted({a for a, _ in cells}, key=labels.algo_order)
-      lines += [f"### {backend} ({_protocols(cells)})"]   # a table may follow a heading directly: one line less
-      lines += _table(["algorithm"] + tasks, [[_name(a)] + [format_ci(cells[(a, t)].mean(), cells[(a, t)].ci())
-                                                             if (a, t) in cells else "-" for t in tasks] for a in algos_])
+  lines += headline_table(runs)
   if not views.kinds(runs):
     lines += ["No full runs yet.", ""]
   if res.left_out:
@@ -79,8 +70,9 @@ def results_readme(res: Results) -> str:
     lines += ["## Speed (fastest env steps/s of each backend's matrix)", ""] + speed + [""]
   lines += ["## Details", "",
             "- [REPRODUCTION.md](REPRODUCTION.md): each claim, its comparisons and CIs; the paper's deviations",
-            "- " + ", ".join(f"[{f}](details/{f}.md)" for f in _families(runs))
-            + ": every run's final success and return, IQM, episodes to 50/90%, AUC, non-finite seeds",
+            *(["- " + ", ".join(f"[{f}](details/{f}.md)" for f in _families(runs))
+               + ": every run's final success and return, IQM, episodes to 50/90%, AUC, non-finite seeds"]
+              if _families(runs) else []),
             "- [backends](details/backends.md): rankings across backends, Kendall's tau, resolved pairs",
             "- [statistics](details/statistics.md): probability of improvement; [profiles](plots/profiles.png)",
             "- [variants](details/variants.md): sweeps of an algorithm's own setting (MT-AC's alpha)",
@@ -90,6 +82,31 @@ def results_readme(res: Results) -> str:
   if len(lines) > README_LINES:   # one screen: say so where it is made rather than let it grow
     print(f"warning: results/README.md has {len(lines)} lines, more than {README_LINES}", file=sys.stderr)
   return "\n".join(lines).rstrip() + "\n"
+
+
+def headline_table(runs) -> list[str]:
+  """Per backend and algorithm (rows) the final success on each task (columns), one table for every
+  backend so that it fits one screen; with both protocol kinds measured, a cell gives both,
+  "paper · parallel". The protocols behind the cells follow the table, one line."""
+  kinds = views.kinds(runs)
+  cells = {(b, k): views.headline(runs, b, k) for b in views.backends(runs, label=True) for k in kinds}
+  cells = {key: c for key, c in cells.items() if c}
+  if not cells:
+    return []
+  tasks = _tasks({key for c in cells.values() for key in c})
+  rows = []
+  for backend in dict.fromkeys(b for b, _ in cells):
+    got = {k: cells.get((backend, k), {}) for k in kinds}
+    algos_ = sorted({a for c in got.values() for a, _ in c}, key=labels.algo_order)
+    for n, algo in enumerate(algos_):
+      def cell(task):
+        vals = [got[k].get((algo, task)) for k in kinds]
+        return " · ".join("-" if s is None else format_ci(s.mean(), s.ci()) for s in vals)
+      rows.append([f"`{backend}`" if n == 0 else "", _name(algo)] + [cell(t) for t in tasks])
+  title = " · ".join(f"the {k} protocol" for k in kinds)
+  protocols = "; ".join(f"`{b}` {k}: {_protocols(c)}" for (b, k), c in cells.items())
+  return [f"## Final success ({title})", ""] + _table(["backend", "algorithm"] + tasks, rows)[:-1] + [
+      "", f"Runs: {protocols}.", ""]
 
 
 def _left_out_kind(reason: str) -> str:
@@ -113,7 +130,7 @@ def claims_grid(runs) -> list[str]:
     for b in backends:
       got = [(k, judged[(b, k)][i].outcome) for k in kinds]
       cells.append("; ".join(f"{k}: {o.short}" for k, o in got) if len(kinds) > 1 else got[0][1].short)
-    rows.append([claim.text.split(" (")[0]] + cells)
+    rows.append([re.sub(r" \([^)]*\)$", "", claim.text)] + cells)   # its trailing "(how it is read)" is REPRODUCTION.md's
   return (["## The paper's claims ([REPRODUCTION.md](REPRODUCTION.md))", ""]
           + _table(["claim"] + [f"`{b}`" for b in backends], rows))
 
