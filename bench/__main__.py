@@ -11,7 +11,8 @@ if "render" in sys.argv[1:2]:
   os.environ.setdefault("MUJOCO_GL", "egl" if os.path.exists("/dev/nvidia0") else "osmesa")
   os.environ.setdefault("PYOPENGL_PLATFORM", os.environ["MUJOCO_GL"])
 
-from bench import cli
+from bench import cli  # noqa: F401
+from bench.errors import LinkarmError
 
 # Each command is one module with add_parser(subparsers); list it here once.
 COMMANDS = ("bench.envs_cmd", "bench.parity", "bench.speed", "bench.train", "bench.study",
@@ -45,12 +46,52 @@ def _raised_here(error: BaseException) -> bool:
   return any(path.startswith(os.path.join(here, pkg) + os.sep) for pkg in ("envs", "algos", "bench"))
 
 
+class _Stdout:
+  """sys.stdout that a closed reader cannot break (`bench train ... | head -1`): the first
+  failed write sends the rest to /dev/null, so the work goes on and ends as it would have (its
+  results written, its checkpoint removed), instead of dying in a print."""
+
+  def __init__(self, stream):
+    self._stream = stream
+
+  def _guard(self, call, *a):
+    try:
+      return call(*a)
+    except (BrokenPipeError, ValueError):   # ValueError: the stream was closed
+      devnull = os.open(os.devnull, os.O_WRONLY)
+      os.dup2(devnull, self._stream.fileno())   # Python's own flush at exit then succeeds too
+      os.close(devnull)
+      return None
+
+  def write(self, text):
+    return self._guard(self._stream.write, text)
+
+  def flush(self):
+    return self._guard(self._stream.flush)
+
+  def __getattr__(self, name):
+    return getattr(self._stream, name)
+
+
 def main(argv=None) -> int:
   args = build_parser().parse_args(argv)
+  if not isinstance(sys.stdout, _Stdout) and hasattr(sys.stdout, "fileno"):
+    try:
+      sys.stdout.fileno()
+      sys.stdout = _Stdout(sys.stdout)
+    except (OSError, ValueError):   # a captured stdout (pytest's) has no file to guard
+      pass
   try:
     args.run(args)
-  except (cli.UsageError, ValueError) as e:
-    if not isinstance(e, cli.UsageError) and not _raised_here(e):
+  except LinkarmError as e:
+    # linkarm's own errors (bad input, a damaged file, a locked or interrupted run): one line.
+    print(f"{e.prefix}: {e}", file=sys.stderr)
+    return e.exit_code
+  except KeyboardInterrupt:   # outside a training run (which says how to resume): nothing to keep
+    print("stopped: interrupted (SIGINT) before any run had a checkpoint to resume from", file=sys.stderr)
+    return 130
+  except ValueError as e:
+    if not _raised_here(e):
       raise
     # Bad input (an unknown name, an out-of-range count, an unreadable results file): one line.
     print(f"error: {e}", file=sys.stderr)

@@ -18,7 +18,8 @@ import jax.numpy as jnp
 import numpy as np
 
 import envs
-from bench import results
+from bench.run import results
+from bench.run.paths import DEFAULT_HELP, default_root
 from bench.cli import positive_int
 from envs.env import rollout
 
@@ -110,8 +111,8 @@ def add_parser(sub):
   p.add_argument("--tasks", default=",".join(envs.TASKS), help="comma list (default: every task)")
   p.add_argument("--steps", type=positive_int, default=150,
                  help="control steps per rollout from the shared start states (default: 150)")
-  p.add_argument("--out", default=str(results.ROOT),
-                 help="folder that gets parity.json and parity.md (default: results/)")
+  p.add_argument("--out", default=str(default_root()),
+                 help=f"folder that gets parity.json and parity.md (default: {DEFAULT_HELP})")
   p.set_defaults(run=main)
 
 

@@ -20,7 +20,8 @@ import mujoco
 import numpy as np
 
 import envs
-from bench import results
+from bench.run import results
+from bench.run.paths import default_root
 from bench.cli import UsageError, positive_int
 
 MAX_SIZE = 640   # the scenes' <visual><global offwidth/offheight> (envs/arm.py)
@@ -29,7 +30,7 @@ MAX_SIZE = 640   # the scenes' <visual><global offwidth/offheight> (envs/arm.py)
 def policy_from_run(run_path: Path, task: str):
   """mean-action policy obs -> action of `task` in the run (seed 0)."""
   import algos
-  from bench import checkpoint
+  from bench.run import checkpoint
   run = results.load_json(run_path, "run")
   if task not in run["tasks"]:
     raise UsageError(f"{run_path} trained {', '.join(run['tasks'])}, not {task}")
@@ -102,7 +103,7 @@ def main(args: argparse.Namespace) -> None:
                      "<visual><global offwidth> in envs/arm.py); use at most that")
   images = frames(args.task, policy, steps, args.size, args.seed)
   suffix = ".png" if args.png else ".gif"
-  out = Path(args.out or results.ROOT / "videos" / f"{args.task}{'_' + Path(args.run_file).stem if args.run_file else ''}{suffix}")
+  out = Path(args.out or default_root() / "videos" / f"{args.task}{'_' + Path(args.run_file).stem if args.run_file else ''}{suffix}")
   buffer = io.BytesIO()
   if args.png:
     imageio.imwrite(buffer, images[0], format="png")

@@ -34,7 +34,8 @@ from mujoco import rollout as mj_rollout
 import algos
 import envs
 from envs.arm import FRAME_SKIP
-from bench import results
+from bench.run import results
+from bench.run.paths import DEFAULT_HELP, default_root
 from bench.cli import UsageError, parse_list, positive_int, refuse_repeats
 
 DEFAULT_BATCHES = "1,64,1024,16384,131072"
@@ -301,7 +302,8 @@ def add_parser(sub):
                  help="with --train: comma list of off, on, world: a family's tasks stepped one after "
                       "another, in one scan, or as one physics world (algos/train.py Trainer.fuse_tasks, "
                       "share_world)")
-  p.add_argument("--out", default=str(results.ROOT / "speed"))
+  p.add_argument("--out", default=str(default_root() / "speed"),
+                 help=f"the speed folder (default: speed/ under {DEFAULT_HELP}); one subfolder per card")
   p.add_argument("--resume", action="store_true",
                  help="skip the points the backend's file (and the baseline's) already holds from this device, "
                       "these versions and this --steps; failed points are measured again")

@@ -24,11 +24,15 @@ import algos
 import envs
 from algos.config import Config
 from algos.train import Trainer, check_placement
-from bench import checkpoint, results
+from bench.run import checkpoint, results
 from bench.cli import UsageError, positive_int, refuse_repeats, seed_int
 from bench.errors import CheckpointError, RunInterrupted
 from bench.run import lock, memory, paths
 
+# The parallel protocol's envs per task and seed when --num-envs is not given: with 20 seeds and five
+# algorithms, 64 envs make a batch of 6400 worlds per task, which keeps a GPU busy while each update
+# stays short (its time is unroll_length sequential steps).
+PARALLEL_NUM_ENVS = 64
 CURVE_POINTS = 200   # curves are stored as the mean over this many equal bins of episodes
 
 
@@ -470,8 +474,18 @@ def add_job_arguments(p: argparse.ArgumentParser, algo_default: str) -> None:
                       "(default: the tasks' study budget, their family's study_episodes: "
                       f"{', '.join(f'{n} {f.study_episodes}' for n, f in envs.FAMILIES.items())}; the largest "
                       "where families mix)")
+  p.add_argument("--protocol", choices=("paper", "parallel"), default=None,
+                 help="paper: whole episodes from reset each update (Algorithm 1); parallel: --num-envs "
+                      "envs per task and seed run on across updates, --unroll-length steps each per update, "
+                      f"restarting by themselves (default {defaults.protocol}; algos/config.py)")
   p.add_argument("--num-envs", type=positive_int, default=None,
-                 help=f"episodes per task per update (default {defaults.num_envs}, the paper's)")
+                 help=f"paper: episodes per task per update (default {defaults.num_envs}, the paper's); "
+                      f"parallel: envs per task and seed (default {PARALLEL_NUM_ENVS})")
+  p.add_argument("--unroll-length", type=positive_int, default=None,
+                 help=f"parallel: control steps per env per update (default {defaults.unroll_length})")
+  p.add_argument("--env-steps", type=positive_int, default=None,
+                 help="parallel: env steps per task, algorithm and seed (default: the tasks' study budget, "
+                      f"their family's study_env_steps: {', '.join(f'{n} {f.study_env_steps:.0e}' for n, f in envs.FAMILIES.items())})")
   p.add_argument("--alpha", type=float, default=None, help=f"MT-AC's transfer weight (default {algos.ALGOS['mtac'].Config().alpha})")
   p.add_argument("--config", help="JSON file of config fields: the common ones (algos/config.py) and "
                  "any algorithm's own (its Config, in its file under algos/)")
@@ -512,9 +526,11 @@ def config_from_args(args, **defaults) -> tuple[Config, dict]:
                        f"of Config fields, e.g. {{\"chunk\": 50}} (fields: "
                        f"{', '.join(f.name for f in dataclasses.fields(Config))})")
     values.update(given)
-  for field in ("seeds", "episodes", "num_envs", "alpha"):
-    if getattr(args, field) is not None:
+  for field in ("seeds", "episodes", "num_envs", "alpha", "protocol", "unroll_length", "env_steps"):
+    if getattr(args, field, None) is not None:
       values[field] = getattr(args, field)
+  if values.get("protocol") == "parallel" and "num_envs" not in values:
+    values["num_envs"] = PARALLEL_NUM_ENVS   # Config's default, 1, is the paper's episodes per update
   common = [f.name for f in dataclasses.fields(Config)]
   own = {k: v for k, v in values.items() if k not in common}
   unknown = sorted(k for k in own if not readers(k))
@@ -555,8 +571,9 @@ def job_from_args(args, reduced: bool = False, **defaults) -> Job:
   if args.share_world and len(set(lengths)) == len(lengths):
     raise UsageError(f"--share-world: no two of {', '.join(tasks)} have one episode length, so no world is "
                      "shared; leave it out, or train a family (--family)")
-  budget = max(spec.study_episodes for spec in specs)   # --episodes's default
-  config, own = config_from_args(args, **{"episodes": budget, **defaults})
+  budget = {"episodes": max(spec.study_episodes for spec in specs),   # --episodes's and --env-steps's defaults
+            "env_steps": max(spec.study_env_steps for spec in specs)}
+  config, own = config_from_args(args, **{**budget, **defaults})
   try:
     names = algorithm_names(given, own, config)
   except ValueError as e:

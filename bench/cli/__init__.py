@@ -1,12 +1,11 @@
-"""Shared command-line plumbing: argument checks (the subcommands are listed in bench/__main__.py)."""
+"""The command line: bench/cli/<command>.py (add_parser, main) per command as they move here, and the
+shared argument checks below (the commands are listed in bench/__main__.py)."""
 
 from __future__ import annotations
 
 import argparse
 
-
-class UsageError(ValueError):
-  """Bad input from the command line; printed as one line, exit code 2."""
+from bench.errors import UsageError  # noqa: F401  (bad input: one line, exit code 2; re-exported)
 
 
 def parse_list(text: str, valid, what: str = "name") -> list[str]:
