@@ -65,9 +65,12 @@ def results_readme(res: Results) -> str:
     lines += [f"Left out: {', '.join(f'{n} file(s) {w}' for w, n in sorted(why.items()))} "
               "([provenance](details/provenance.md) names each and why).", ""]
   lines += claims_grid(runs)
-  speed = speed_tables.headline(list(res.speed))
+  study = defaultdict(list)
+  for t in views.study_times(runs):
+    study[t.backend].append(f"the study ({t.kind} protocol) {t.wall_s:.0f} s of training")
+  speed = speed_tables.headline(list(res.speed), {b: ", ".join(v) for b, v in study.items()})
   if speed:
-    lines += ["## Speed (fastest env steps/s of each backend's matrix)", ""] + speed + [""]
+    lines += ["## Speed (each backend's fastest env steps/s; its study's training time)", ""] + speed + [""]
   lines += ["## Details", "",
             "- [REPRODUCTION.md](REPRODUCTION.md): each claim, its comparisons and CIs; the paper's deviations",
             *(["- " + ", ".join(f"[{f}](details/{f}.md)" for f in _families(runs))
@@ -302,35 +305,68 @@ def statistics_md(res: Results) -> str:
 # --- results/details/learnability.md -----------------------------------------------------------------
 
 LEARNABILITY_ALGO = "ppo"
+# Issue #47's bar for "a task a single-task learner can learn": final success >= 0.90 on average with
+# its 95% CI's lower end >= 0.80, within at most 5e7 env steps per task, over at least 5 seeds.
+BAR_MEAN, BAR_LO, BAR_STEPS, BAR_SEEDS = 0.90, 0.80, 5e7, 5
 
 
 def learnability_rows(runs) -> list:
-  """Per task: the single-task reference's (LEARNABILITY_ALGO) env steps to 50% and 90% success and
-  its final success, from its most faithful full run at its defaults."""
+  """Per task and backend: the single-task reference's (LEARNABILITY_ALGO) Scores under the parallel
+  protocol, from its most faithful full run at its defaults."""
   best = {}
-  for run in sorted((r for r in views.full(runs) if r.algo == LEARNABILITY_ALGO and r.at_defaults),
-                    key=lambda r: (r.protocol.faithfulness(), r.run_id)):
+  for run in sorted((r for r in views.full(runs) if r.algo == LEARNABILITY_ALGO and r.at_defaults
+                     and r.protocol.kind == "parallel"), key=lambda r: (r.protocol.faithfulness(), r.run_id)):
     for task in run.tasks:
       best.setdefault((task, run.backend_label), scores(run, task))
   return [best[k] for k in sorted(best, key=lambda k: (envs.TASKS.index(k[0]) if k[0] in envs.TASKS else 99, k))]
 
 
+def meets_bar(s) -> bool:
+  lo, _ = s.ci()
+  return (s.mean() >= BAR_MEAN and lo >= BAR_LO and s.seeds >= BAR_SEEDS and s.run.protocol.budget <= BAR_STEPS)
+
+
 def learnability(res: Results) -> str:
   rows = learnability_rows(res.runs)
   fmt = lambda e: "-" if e is None else f"{e:.3g}"
-  lines = ["# Learnability: how hard is each task for a single-task learner?", "", DO_NOT_EDIT.format(where=_where(res)),
-           f"`{LEARNABILITY_ALGO}` alone on each task: the env steps from which its smoothed seed-mean success stays at "
-           "50% and 90% ('-': it ends below, or the run records no env-step axis), and its final success.", ""]
-  lines += _table(["task", "backend", "protocol", "env steps to 50%", "to 90%", "final success [95% CI]"],
+  lines = ["# Learnability: can a single-task learner solve each task?", "", DO_NOT_EDIT.format(where=_where(res)),
+           f"`{LEARNABILITY_ALGO}` alone on each task, the parallel protocol: the env steps (per task and seed, "
+           "`env_steps_at`) from which its smoothed seed-mean success stays at 50% and at 90% ('-': it ends below), "
+           f"and its final success. The bar: final success >= {BAR_MEAN:.2f} with the CI's lower end >= {BAR_LO:.2f}, "
+           f"a budget of at most {BAR_STEPS:.0e} env steps per task, at least {BAR_SEEDS} seeds.", ""]
+  lines += _table(["task", "backend", "protocol", "env steps to 50%", "to 90%", "final success [95% CI]", "seeds",
+                   "card", "bar met"],
                   [[s.task, s.run.backend_label, s.run.protocol.describe(), fmt(s.reached(0.5, "steps")),
-                    fmt(s.reached(0.9, "steps")), format_ci(s.mean(), s.ci())] for s in rows]) if rows else ["Not measured yet.", ""]
+                    fmt(s.reached(0.9, "steps")), format_ci(s.mean(), s.ci()), s.seeds, s.run.cards_label,
+                    "yes" if meets_bar(s) else "no"] for s in rows]) if rows else ["Not measured yet.", ""]
   return "\n".join(lines).rstrip() + "\n"
 
 
 # --- results/details/speed.md and provenance.md -----------------------------------------------------
 
+def study_lines(runs) -> list[str]:
+  """One line per backend and protocol kind: the study's wall time and training env steps/s, against
+  the targets (views.STUDY_TARGET_S, views.THROUGHPUT_TARGET)."""
+  out = []
+  backend_t, family_t, goal = views.THROUGHPUT_TARGET
+  for t in views.study_times(runs):
+    fams = ", ".join(f"{f} {w:.0f} s ({per_s:.2g} env steps/s)" for f, w, per_s in t.per_family)
+    target = "met" if t.wall_s <= views.STUDY_TARGET_S and len(t.families) == 3 else "not met"
+    line = (f"- `{t.backend}`, {t.kind}: the study's {len(t.families)} famil{'y' if len(t.families) == 1 else 'ies'} "
+            f"in {t.wall_s:.0f} s of training ({fams}); at most {views.STUDY_TARGET_S:.0f} s for all three: {target}")
+    if t.backend == backend_t:
+      got = dict((f, per_s) for f, _, per_s in t.per_family).get(family_t)
+      line += (f"; at least {goal:.0e} env steps/s on {family_t.capitalize()}: "
+               + ("not measured" if got is None else f"{got:.2g}, {'met' if got >= goal else 'not met'}"))
+    out.append(line + ".")
+  return out
+
+
 def speed_md(res: Results) -> str:
-  body = speed_tables.speed_tables(list(res.speed))
+  study = study_lines(res.runs)
+  body = (["## The study's training time", "", "Each family's algorithms train in one program (its wall time, "
+           "compile included, is in every run file of it: `timing.wall_s`); families run one after another.", ""]
+          + study + [""] if study else []) + speed_tables.speed_tables(list(res.speed))
   return "\n".join(["# Speed", "", DO_NOT_EDIT.format(where=_where(res)), ""] + (body or ["No speed results yet.", ""])).rstrip() + "\n"
 
 

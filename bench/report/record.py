@@ -1,13 +1,16 @@
 """A run file read once into a frozen `Run`; what the report reads of a run is here and nowhere
 else, legacy fields absorbed in `Run.from_doc` (one place). `Scores` are one task's numbers.
 
-Non-finite points: the trainer's NaN guard writes a frozen seed's points as null from the update it
-froze at; a file may also hold NaN (json reads the literal), e.g. one edited by hand or written by
-another tool. Either way the point is not finite: the seed counts as non-finite (`Scores.nonfinite`)
-and each such point takes the value of the seed's last finite point before it, since its parameters
-stopped changing there: it is scored as the policy it froze as, neither dropped (which would flatter
-an algorithm that breaks the physics) nor credited with values it never reached. A seed with no
-finite point scores 0 success and has no return.
+Missing and non-finite points. A null point has no value: the trainer writes it where no episode
+ended in the point's updates (the parallel protocol's first updates) and, for a seed the NaN guard
+froze, from the update it froze at (its `nonfinite` records name the seed). A NaN or infinite value
+in a file (json reads NaN; one edited by hand or written by another tool) is not finite: its seed
+counts as non-finite (`Scores.nonfinite`), with the guard's seeds. Either way a point without a
+finite value takes the seed's last finite value before it, since a frozen seed's parameters stopped
+changing there: it is scored as the policy it froze as, neither dropped (which would flatter an
+algorithm that breaks the physics) nor credited with values it never reached. Points before a seed's
+first finite one score 0 success (nothing has succeeded yet) and take its first return. A seed
+with no finite point scores 0 success and has no return.
 """
 
 from __future__ import annotations
@@ -30,6 +33,11 @@ def _points(curve) -> np.ndarray:
   return np.array([np.nan if v is None else v for v in curve], float)
 
 
+def _bad(curves) -> np.ndarray:
+  """[seeds] bool: a seed with a value in the file that is not finite (NaN, inf), not a null."""
+  return np.array([any(v is not None and not np.isfinite(v) for v in c) for c in curves], bool)
+
+
 # eq=False: records are compared (and hashed, for the caches) by identity; they hold arrays.
 @dataclasses.dataclass(frozen=True, eq=False)
 class Curves:
@@ -39,30 +47,33 @@ class Curves:
   steps: np.ndarray | None
   success: np.ndarray
   ret: np.ndarray
+  bad: np.ndarray            # [seeds] bool: a NaN or inf in the file (not a null)
+  total_steps: float = 0.0   # every transition of every seed ("env_steps")
 
   @classmethod
   def from_doc(cls, c: dict) -> "Curves":
-    steps = c.get("env_steps")
-    steps = np.asarray(steps, float) if isinstance(steps, list) else None   # a scalar: the run's total
-    return cls(np.asarray(c.get("episodes", []), float), steps,
+    # env_steps_at: per point, env steps per task per seed so far (files since the parallel protocol).
+    steps = c.get("env_steps_at")
+    total = c.get("env_steps")
+    return cls(np.asarray(c.get("episodes", []), float), None if steps is None else np.asarray(steps, float),
                np.array([_points(s) for s in c["success"]], float).reshape(len(c["success"]), -1),
-               np.array([_points(s) for s in c["return"]], float).reshape(len(c["return"]), -1))
+               np.array([_points(s) for s in c["return"]], float).reshape(len(c["return"]), -1),
+               _bad(c["success"]) | _bad(c["return"]), float(total) if isinstance(total, (int, float)) else 0.0)
 
 
-def nonfinite_seeds(x: np.ndarray) -> np.ndarray:
-  """[seeds] bool: a seed with any point that is not finite."""
-  return ~np.isfinite(x).all(axis=1) if x.size else np.zeros(len(x), bool)
-
-
-def held(x: np.ndarray) -> np.ndarray:
-  """[seeds, points] with each non-finite point replaced by the seed's last finite value before it
-  (and a leading run of them by its first finite one); a seed with none stays NaN."""
+def held(x: np.ndarray, before=None) -> np.ndarray:
+  """[seeds, points] with each non-finite point replaced by the seed's last finite value before it,
+  and those before its first finite one by `before` (None: by that first value); a seed with none
+  stays NaN."""
   out = x.copy()
   for row in out:
     ok = np.flatnonzero(np.isfinite(row))
     if len(ok):
       idx = np.maximum.accumulate(np.where(np.isfinite(row), np.arange(len(row)), -1))
-      row[:] = row[np.where(idx < 0, ok[0], idx)]
+      lead = idx < 0
+      row[:] = row[np.where(lead, ok[0], idx)]
+      if before is not None:
+        row[lead] = before
   return out
 
 
@@ -86,6 +97,8 @@ class Run:
   nonfinite: tuple                  # the NaN guard's records
   curves: Mapping                   # task -> Curves
   command: str = ""
+  wall_s: float | None = None       # the training program's wall time over its sessions
+  together: tuple[str, ...] = ()    # the algorithms of that program (one wall time for all)
 
   @classmethod
   def from_doc(cls, doc: dict, file: str = "") -> "Run":
@@ -113,7 +126,8 @@ class Run:
                task_revisions=MappingProxyType({t: (doc.get("task_revisions") or {}).get(t, 1) for t in tasks}),
                nonfinite=tuple(doc.get("nonfinite") or ()),
                curves=MappingProxyType({t: Curves.from_doc(doc["curves"][t]) for t in tasks if t in doc.get("curves", {})}),
-               command=doc.get("command", ""))
+               command=doc.get("command", ""), wall_s=(doc.get("timing") or {}).get("wall_s"),
+               together=tuple((doc.get("timing") or {}).get("trained_together") or (doc["algo"],)))
 
   # --- what the report calls it ----------------------------------------------------------------
   @property
@@ -196,7 +210,7 @@ class Scores:
   @classmethod
   def of(cls, run: Run, task: str) -> "Scores":
     c = run.curves[task]
-    success, ret = held(c.success), held(c.ret)
+    success, ret = held(c.success, before=0.0), held(c.ret)
     has = np.isfinite(success).any(axis=1) if success.size else np.zeros(0, bool)
     if not has.any():
       raise Unscorable(f"{run.file or run.run_id}: every seed of {task} went non-finite at once; nothing to score")
@@ -204,7 +218,7 @@ class Scores:
     with_ret = np.isfinite(ret).any(axis=1) if ret.size else has
     ret = ret[with_ret]
     guard = {int(r["seed"]) for r in run.nonfinite if isinstance(r, dict) and "seed" in r}
-    bad = set(np.flatnonzero(nonfinite_seeds(c.success) | nonfinite_seeds(c.ret)).tolist()) | guard
+    bad = set(np.flatnonzero(c.bad).tolist()) | guard
     return cls(run=run, task=task, x=c.episodes, steps=c.steps, success=success, ret=ret,
                final_success=stats.final(success), final_return=stats.final(ret) if len(ret) else np.zeros(0),
                auc=stats.area_under(success, c.episodes),

@@ -179,7 +179,7 @@ def speed_tables(docs: list[dict]) -> list[str]:
   return out
 
 
-def headline(docs: list[dict]) -> list[str]:
+def headline(docs: list[dict], extra: dict | None = None) -> list[str]:
   """One line per backend: its fastest valid env steps/s of the full matrix, where, on which card
   (the MuJoCo C baseline: its control steps/s, no env)."""
   best = {}
@@ -194,7 +194,10 @@ def headline(docs: list[dict]) -> list[str]:
         best[r["backend"]] = (per_s, r["task"], r["batch"], d["device"])
   unsupported = sorted({r["backend"] for d in docs if d.get("mode") == "physics" for r in d["rows"]
                         if "unsupported" in r} - set(best))
+  extra = dict(extra or {})   # backend -> more of its line (the study's training time)
   out = [f"- `{b}`: {v:.2g} {'control' if b == ROLLOUT else 'env'} steps/s at best ({task}, B = {batch}, {device})"
+         + (f"; {extra.pop(b)}" if b in extra else "")
          for b, (v, task, batch, device) in sorted(best.items(), key=lambda kv: -kv[1][0])]
   out += [f"- `{b}`: cannot express the tasks (unsupported)" for b in unsupported]
+  out += [f"- `{b}`: {text}" for b, text in sorted(extra.items())]
   return out

@@ -181,3 +181,47 @@ def profile_scores(runs, backend: str, family: str) -> dict[str, np.ndarray]:
     if task.rsplit("-", 1)[0] == family:
       out[algo].append(s.final_success)
   return {a: np.concatenate(v) for a, v in sorted(out.items(), key=lambda kv: labels.algo_order(kv[0]))}
+
+
+# --- the study's wall time and training throughput ------------------------------------------------
+
+STUDY_TARGET_S = 600.0                        # the whole study on one backend, compile included
+THROUGHPUT_TARGET = ("warp", "reacher", 2e7)  # backend, family, training env steps/s
+
+
+@dataclasses.dataclass(frozen=True)
+class StudyTime:
+  backend: str          # the raw backend
+  kind: str
+  families: tuple[str, ...]
+  wall_s: float         # summed over the families' programs (families run one after another)
+  env_steps: float      # every transition of every run, task and seed
+  per_family: tuple     # (family, wall_s, env steps/s)
+
+  @property
+  def per_s(self) -> float:
+    return self.env_steps / self.wall_s if self.wall_s else float("nan")
+
+
+def study_times(runs) -> list[StudyTime]:
+  """Per backend and protocol kind: the runs of the most faithful protocol of each family (each
+  family's algorithms train in one program, whose wall time every run file of it records), summed."""
+  out = []
+  for backend in backends(runs):
+    for kind in kinds(runs):
+      fams: dict = {}
+      for protocol, idx in by_protocol(runs, backend, kind).items():
+        for s in idx.values():
+          if s.run.family and s.run.wall_s is not None and (kind != "paper" or protocol.study_budget):
+            fams.setdefault(s.run.family, protocol)
+      if not fams:
+        continue
+      per = []
+      for family, protocol in sorted(fams.items(), key=lambda kv: labels.family_order(kv[0])):
+        group = {s.run for s in by_protocol(runs, backend, kind)[protocol].values() if s.run.family == family}
+        wall = max(r.wall_s for r in group)
+        steps = sum(c.total_steps for r in group for c in r.curves.values())
+        per.append((family, wall, steps))
+      out.append(StudyTime(backend, kind, tuple(f for f, _, _ in per), sum(w for _, w, _ in per),
+                           sum(st for _, _, st in per), tuple((f, w, st / w if w else float("nan")) for f, w, st in per)))
+  return out

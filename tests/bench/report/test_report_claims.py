@@ -128,9 +128,25 @@ def test_learnability_reads_env_steps_to_each_level_for_the_single_task_referenc
   from bench.report import markdown
   doc = fake_run("ppo", seeds=6, points=20, config={"protocol": "parallel", "num_envs": 8, "env_steps": 2000})
   for c in doc["curves"].values():
-    c["env_steps"] = [100.0 * (i + 1) for i in range(20)]
+    c["env_steps_at"] = [100.0 * (i + 1) for i in range(20)]
     c["success"] = [[min(1.0, i / 10 + 0.01) for i in range(20)]] * 6   # 0.5 from point 5 on, 0.9 from point 9
   [row, *_] = markdown.learnability_rows([Run.from_doc(doc), *runs_of({"mtac": 0.9})])
   assert row.task == "reacher-2" and row.run.algo == "ppo"
   assert (row.reached(0.5, "steps"), row.reached(0.9, "steps")) == (600, 1000)
-  assert row.mean() == pytest.approx(1.0)
+  assert row.mean() == pytest.approx(1.0) and markdown.meets_bar(row)   # 6 seeds, all at 1.0, 2000 env steps
+  paper_ppo = Run.from_doc(fake_run("ppo", seeds=6))   # the paper's protocol: not what learnability reads
+  assert markdown.learnability_rows([paper_ppo]) == []
+
+
+def test_the_study_time_sums_each_familys_program():
+  runs = []
+  for family, wall in (("reacher", 100.0), ("insert", 300.0)):
+    for algo in ("a2c", "mtac"):
+      doc = fake_run(algo, family=family, backend="warp", run_id=f"{algo}_{family}",
+                     timing={"wall_s": wall, "trained_together": ["a2c", "mtac"]}, episodes_per_task=3000 if family == "reacher" else 5000)
+      for c in doc["curves"].values():
+        c["env_steps"] = 1e4
+      runs.append(Run.from_doc(doc))
+  [t] = views.study_times(runs)
+  assert (t.backend, t.kind, t.families, t.wall_s, t.env_steps) == ("warp", "paper", ("reacher", "insert"), 400.0, 1.2e5)
+  assert t.per_family[0] == ("reacher", 100.0, pytest.approx(600.0))   # 2 runs x 3 tasks x 1e4 steps / 100 s

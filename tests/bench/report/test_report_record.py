@@ -87,3 +87,15 @@ def test_labels_and_sweeps_come_from_the_algorithms_own_config(monkeypatch):
   run = Run.from_doc(fake_run("clipped", config={"clip": 0.1}))
   assert run.label == "clipped (clip 0.1)" and run.sweep_point() == ("clip", 0.1)
   assert labels.is_reference("clipped") and not labels.is_reference("mtac")
+
+
+def test_nulls_where_no_episode_ended_yet_are_no_non_finite_seed():
+  """The parallel protocol's first points end no episode: null, success 0 until the first, not a
+  non-finite seed (that is a NaN in the file, or the NaN guard's record)."""
+  doc = fake_run("ppo", seeds=2, points=10, config={"protocol": "parallel"})
+  for c in doc["curves"].values():
+    c["success"] = [[None, None] + [1.0] * 8] * 2
+    c["return"] = [[None, None] + [-5.0] * 8] * 2
+  s = Scores.of(Run.from_doc(doc), "reacher-2")
+  assert s.nonfinite == 0 and s.success[0, :3].tolist() == [0.0, 0.0, 1.0] and s.auc[0] == pytest.approx(0.8, abs=0.06)
+  assert s.ret[0, 0] == -5.0
