@@ -65,6 +65,11 @@ def results_readme(res: Results) -> str:
     lines += [f"Left out: {', '.join(f'{n} file(s) {w}' for w, n in sorted(why.items()))} "
               "([provenance](details/provenance.md) names each and why).", ""]
   lines += claims_grid(runs)
+  learn = learnability_rows(runs)
+  if learn:
+    met = [f"{s.task} ({s.run.backend_label})" for s in learn if meets_bar(s)]
+    lines += [f"Learnability ([details](details/learnability.md)): `{LEARNABILITY_ALGO}` alone meets the bar (final success "
+              f">= {BAR_MEAN:.2f}, CI >= {BAR_LO:.2f}) on {len(met)} of {len(learn)} task(s)" + (f": {', '.join(met)}" if met else "") + ".", ""]
   study = defaultdict(list)
   for t in views.study_times(runs):
     study[t.backend].append(f"the study ({t.kind} protocol) {t.wall_s:.0f} s of training")

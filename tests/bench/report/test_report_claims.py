@@ -1,5 +1,7 @@
 """bench/report/claims.py and views.py: verdicts, protocols and agreement, on records and numbers."""
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -134,6 +136,9 @@ def test_learnability_reads_env_steps_to_each_level_for_the_single_task_referenc
   assert row.task == "reacher-2" and row.run.algo == "ppo"
   assert (row.reached(0.5, "steps"), row.reached(0.9, "steps")) == (600, 1000)
   assert row.mean() == pytest.approx(1.0) and markdown.meets_bar(row)   # 6 seeds, all at 1.0, 2000 env steps
+  from bench.report.load import Results
+  readme = markdown.results_readme(Results(Path("x"), (Run.from_doc(doc),), (), (), ()))
+  assert "on 3 of 3 task(s)" in readme   # its one line in results/README.md
   paper_ppo = Run.from_doc(fake_run("ppo", seeds=6))   # the paper's protocol: not what learnability reads
   assert markdown.learnability_rows([paper_ppo]) == []
 
