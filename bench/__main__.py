@@ -16,7 +16,7 @@ from bench.errors import LinkarmError
 
 # Each command is one module with add_parser(subparsers); list it here once.
 COMMANDS = ("bench.envs_cmd", "bench.parity", "bench.speed", "bench.train", "bench.study",
-            "bench.leaderboard", "bench.plots", "bench.render")
+            "bench.cli.leaderboard", "bench.cli.plot", "bench.render")
 
 
 class Parser(argparse.ArgumentParser):

@@ -1,8 +1,6 @@
-"""`python -m bench leaderboard`: the command's module as bench/__main__.py lists it. The report
-itself is bench/report/ (build.leaderboard writes results/README.md, REPRODUCTION.md, details/).
-
-The names below stay for callers written before bench/report/ (bench/study.py and some tests);
-new code imports bench.report directly."""
+"""Old name of the `leaderboard` command's module, kept for callers written before bench/report/
+(bench/study.py and some tests): the command is bench/cli/leaderboard.py, the report bench/report/.
+New code imports those."""
 
 from __future__ import annotations
 
@@ -16,12 +14,11 @@ render = build.leaderboard_files   # the texts of every file, from loaded result
 
 
 def add_parser(sub):
-  build.add_leaderboard_parser(sub)
-  sub.choices["leaderboard"].set_defaults(run=main)
+  build.add_leaderboard_parser(sub).set_defaults(run=main)
 
 
 def main(args: argparse.Namespace) -> None:
-  written = build.leaderboard(args.results, render=lambda res: render(res))
+  written = build.leaderboard(args.results, render=render)
   print(f"wrote {len(written)} files under {load.results_root(args.results)}")
 
 

@@ -1,19 +1,10 @@
-"""`python -m bench plot`: the command's module as bench/__main__.py lists it. The figures are
-bench/report/figures.py; the names below stay for callers written before bench/report/."""
+"""Old name of the `plot` command's module, kept for callers written before bench/report/ (bench/study.py,
+tests/bench/test_fault.py): the command is bench/cli/plot.py, the figures bench/report/figures.py."""
 
 from __future__ import annotations
 
-import argparse
-
-from bench.report import build, figures, record
-
-
-def add_parser(sub):
-  build.add_plot_parser(sub)
-
-
-def main(args: argparse.Namespace) -> None:
-  build.plot_main(args)
+from bench.cli.plot import add_parser, main  # noqa: F401
+from bench.report import figures, record
 
 
 def family_curves(runs: list, out):

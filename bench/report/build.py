@@ -32,12 +32,12 @@ def leaderboard_files(res: Results) -> dict[str, str]:
   return files
 
 
-def leaderboard(path: str | Path, readme: Path | None = None, render=leaderboard_files) -> list[Path]:
+def leaderboard(path: str | Path, readme: Path | None = None, render=None) -> list[Path]:
   """Write the report under `path`; the repository README's headline too when `path` is the
   repository's results/ (or `readme` is given). Files under details/ that no results make any
   more go (the folder is generated)."""
   res = load(path)
-  files = render(res)
+  files = (render or leaderboard_files)(res)   # looked up at each call (a test may replace it)
   readme = readme if readme is not None else (README if res.root.resolve() == CODE_ROOT / "results" else None)
   readme_text = None
   if readme is not None and readme.exists():
@@ -75,26 +75,16 @@ def plots(path: str | Path) -> list[Path]:
   return paths
 
 
-# --- the two commands (bench/__main__.py lists their modules) ----------------------------------------
+# --- the two commands' parsers (bench/cli/leaderboard.py and plot.py set what they run) ----------
 
 def add_leaderboard_parser(sub):
   p = sub.add_parser("leaderboard", help="regenerate results/README.md, REPRODUCTION.md and details/ "
                                          "(and README.md's headline)")
   results.add_results_argument(p)
-  p.set_defaults(run=leaderboard_main)
-
-
-def leaderboard_main(args: argparse.Namespace) -> None:
-  written = leaderboard(args.results)
-  print(f"wrote {len(written)} files: " + ", ".join(str(p) for p in written[:3]) + (", ..." if len(written) > 3 else ""))
+  return p
 
 
 def add_plot_parser(sub):
   p = sub.add_parser("plot", help="write results/plots/*.png from results files")
   results.add_results_argument(p)
-  p.set_defaults(run=plot_main)
-
-
-def plot_main(args: argparse.Namespace) -> None:
-  for p in plots(args.results):
-    print(f"wrote {p}")
+  return p

@@ -1,10 +1,12 @@
-"""The report's typed errors. Each is a ValueError, so that `python -m bench` prints it as one line
-and exits 2 (bench/__main__.py)."""
+"""The report's typed errors: linkarm's own (bench/errors.py), which `python -m bench` prints as one
+line with exit code 2; ValueErrors too, for callers that catch those."""
 
 from __future__ import annotations
 
+from bench.errors import LinkarmError
 
-class ReportError(ValueError):
+
+class ReportError(LinkarmError, ValueError):
   """A report that cannot be made; the message names what is wrong and what to do."""
 
 

@@ -178,7 +178,7 @@ def test_no_import_circle_under_bench_and_no_speed_module_in_the_report():
   mods = {".".join(p.relative_to(top).with_suffix("").parts).removesuffix(".__init__"): p
           for p in (top / "bench").rglob("*.py")}
   graph = {m: {i for i in _imports(p) if i in mods and i != m} for m, p in mods.items()}
-  for m in [m for m in mods if m.startswith("bench.report")] + ["bench.leaderboard", "bench.plots"]:
+  for m in [m for m in mods if m.startswith("bench.report")] + ["bench.leaderboard", "bench.plots", "bench.cli.leaderboard", "bench.cli.plot"]:
     assert not {"bench.speed", "mujoco.rollout"} & _imports(mods[m]), m
   def reach(m, seen):
     for n in graph[m]:
@@ -186,5 +186,5 @@ def test_no_import_circle_under_bench_and_no_speed_module_in_the_report():
         seen.add(n)
         reach(n, seen)
     return seen
-  circles = sorted(m for m in graph if m.startswith(("bench.report", "bench.leaderboard", "bench.plots")) and m in reach(m, set()))
+  circles = sorted(m for m in graph if m in reach(m, set()))   # every module of bench/
   assert not circles, circles
