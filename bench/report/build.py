@@ -62,9 +62,10 @@ def plots(path: str | Path) -> list[Path]:
   runs = figures.most_seeded(every)
   out = res.root / "plots"
   if not runs and not any(d.get("mode") == "physics" and not d.get("reduced") for d in res.speed):
-    raise NothingToPlot(f"nothing to plot under {res.root}: no readable run and no speed point of a full matrix "
-                        f"({len(res.left_out)} file(s) left out, listed above); train a run first "
-                        "(`python -m bench train ...`) or give --results the folder that holds them")
+    left = f" ({len(res.left_out)} file(s) left out, listed above)" if res.left_out else ""
+    raise NothingToPlot(f"nothing to plot under {res.root}: no readable run and no speed point of a full matrix"
+                        f"{left}; train a run first (`python -m bench train ...`) or give --results the folder "
+                        "that holds them")
   paths = (figures.family_curves(runs, out) + figures.sweeps(every, out) + figures.backend_comparison(runs, out)
            + figures.profiles(every, out) + figures.speed(list(res.speed), out))
   # results/plots/ is generated: a figure no results file asks for any more (a renamed or removed
