@@ -28,6 +28,9 @@ import_all("algos", __path__, first=("a2c", "mtac", "distral"))
 # --algo says otherwise. An algorithm of a user's own file joins with --algo; it does not change
 # the study's default program, whose run ids (and so its checkpoints and --resume) would change.
 PAPER_ALGOS: tuple[str, ...] = ("a2c", "mtac", "distral-1col", "distral-2col")
+# The single-task reference that the study reports beside them under the parallel protocol: the
+# learner that shows each task can be solved (issue #47), against which the others are read.
+REFERENCE_ALGOS: tuple[str, ...] = ("ppo",)
 
 
 def parse_variant(spec: str) -> tuple[str, dict]:
@@ -102,5 +105,5 @@ def make(spec: str, config: Config | dict, tasks) -> Algorithm:
   return ALGOS[name](variant_config(spec, config), tuple(tasks))
 
 
-__all__ = ["ALGOS", "PAPER_ALGOS", "Algorithm", "Batch", "Config", "make", "parse_variant",
+__all__ = ["ALGOS", "PAPER_ALGOS", "REFERENCE_ALGOS", "Algorithm", "Batch", "Config", "make", "parse_variant",
            "slug", "variant_config", "variant_name"]
