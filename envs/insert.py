@@ -10,7 +10,7 @@ At reset the arm points away from the wall: base angle uniform on [pi/2, 3pi/2],
 joint uniform on [-0.5, 0.5] rad, so no link starts inside the wall (the tip stays at x < 0.24,
 the wall's face is at 0.29).
 Success: tip within 2 cm of the target. Extras: the opening's centre (x, y).
-Episodes of 100 steps (2 s): the oracle (tests/envs/test_oracles.py) succeeds by step 69 on 95%
+Episodes of 100 steps (2 s): the oracle (tests/envs/test_oracles.py) succeeds by step 64 on 95%
 of resets with the arm's 0.3 N*m motors (envs/arm.py).
 """
 

@@ -5,7 +5,8 @@ on at least 99% of RESETS random resets of each task, reach 95% of its successes
 episode, and still succeed on 95% of resets with Gaussian action noise of std NOISE: the evidence
 that a task can be solved, with room to spare, inside its episode (envs/README.md gives the
 numbers measured). Against them, zero actions and uniform random actions in [-1, 1] must succeed
-on under 5% of episodes (success is not free), and no reset may start inside the success region.
+on under 5% of episodes (success is not free; Reacher's random rate, 2-4%, comes closest),
+and no reset may start inside the success region.
 
 Every controller is a list of joint-space waypoints (a pose of the arm's joints, a gripper command,
 and how close the arm must come before it moves on to the next), tracked by saturated PD control;
@@ -32,6 +33,7 @@ from envs import grasp
 from envs.arm import FRAME_SKIP
 
 RESETS = 200
+FREE_EPISODES = 1000   # zero and random actions: cheap open-loop rollouts, so a tighter estimate
 NOISE = 0.3
 KP, KD = 15.0, 1.2     # per rad and per rad/s, of |ctrl| = 1: saturated far away, damped near the pose
 
@@ -247,14 +249,19 @@ def free_rollouts(spec, actions, qpos, qvel):
   return state[..., 1:1 + model.nq], state[..., 1 + model.nq:1 + model.nq + model.nv]
 
 
+def free_rates(task):
+  """Success rates of zero and of uniform random actions over FREE_EPISODES episodes each."""
+  spec = envs.parse_task(task)
+  qpos, qvel = resets(spec, FREE_EPISODES, seed=1)
+  shape = (FREE_EPISODES, spec.episode_length, spec.action_size)
+  return {name: (success_steps(spec, *free_rollouts(spec, actions, qpos, qvel)) > 0).mean()
+          for name, actions in (("zero", np.zeros(shape)), ("random", np.random.default_rng(0).uniform(-1, 1, shape)))}
+
+
 @pytest.mark.parametrize("task", envs.TASKS[:9])
 def test_zero_and_random_actions_rarely_succeed(task):
-  spec = envs.parse_task(task)
-  qpos, qvel = resets(spec, RESETS, seed=1)
-  shape = (RESETS, spec.episode_length, spec.action_size)
-  for name, actions in (("zero", np.zeros(shape)), ("random", np.random.default_rng(0).uniform(-1, 1, shape))):
-    rate = (success_steps(spec, *free_rollouts(spec, actions, qpos, qvel)) > 0).mean()
-    assert rate < 0.05, f"{task}: {name} actions succeeded on {rate:.1%} of {RESETS} episodes"
+  for name, rate in free_rates(task).items():
+    assert rate < 0.05, f"{task}: {name} actions succeeded on {rate:.1%} of {FREE_EPISODES} episodes"
 
 
 @pytest.mark.parametrize("task", envs.TASKS[:9])
@@ -276,3 +283,4 @@ if __name__ == "__main__":   # the numbers envs/README.md quotes
       ok = steps[steps > 0]
       print(f"{task:10s} noise {noise:.1f}: success {(steps > 0).mean():6.1%}  steps p50 {np.percentile(ok, 50):5.1f}"
             f"  p95 {np.percentile(ok, 95):5.1f}  max {ok.max()} of {spec.episode_length}", flush=True)
+    print(f"{task:10s} " + "  ".join(f"{k} actions: success {v:.1%}" for k, v in free_rates(task).items()), flush=True)

@@ -11,6 +11,11 @@ routines differ in float rounding, so the error is allowed to be 10x larger; we 
 <= 2.3e-5 (grasp-3), and a contact modelled differently (margin, friction, solref) shows up at >1e-2.
 Velocities are held to 10x those bounds in rad/s or m/s: measured <= 7e-7 without contacts,
 <= 1.6e-5 at the insert wall and 1.3e-3 on grasp-3 (the light ball's speed after a contact).
+Grasp is compared over its first 50 steps: since the 0.3 N*m motors (Reacher/Insert revision 2,
+Grasp 4) the sweep whips the arm round at about 6 rad/s and strikes the ball again on every turn,
+and those repeated impacts amplify float32 rounding chaotically (grasp-3: 2.1e-5 rad by step 50,
+3.3e-4 by 60, 4.4e-2 by 100); 50 steps cover the sweep's first pass through the ball, the angle
+that 150 steps covered at the old 2 rad/s, with the ball already pushed 10-15 cm.
 """
 
 import numpy as np
@@ -20,6 +25,7 @@ import envs
 from bench import parity
 
 STEPS = 150
+GRASP_STEPS = 50   # see above: the sweep's first pass through the ball
 # Without contacts (reacher) the backends agree to float32 round-off; contacts add solver drift.
 # A family not listed (a user's own) gets the contact tolerance.
 TOLERANCE = {"reacher": 1e-4, "insert": 1e-3, "grasp": 1e-3}
@@ -32,7 +38,7 @@ def tolerance(task: str) -> float:
 
 @pytest.mark.parametrize("task", envs.TASKS)
 def test_mjx_matches_mujoco(task):
-  row = parity.compare(task, "mjx", steps=STEPS)
+  row = parity.compare(task, "mjx", steps=GRASP_STEPS if task.startswith("grasp") else STEPS)
   assert row["nonfinite_steps"] == 0
   assert row["max_error"] < tolerance(task), row
   assert row["max_qvel_error"] < 10 * tolerance(task), row
@@ -40,7 +46,7 @@ def test_mjx_matches_mujoco(task):
 
 def test_sweep_really_makes_contact():
   """The sweep scenario must move the ball (grasp) and stop at the wall (insert)."""
-  grasp = parity.trajectory("grasp-2", "mujoco", STEPS)
+  grasp = parity.trajectory("grasp-2", "mujoco", GRASP_STEPS)
   ball = grasp[2:, -1, 3:5]                      # sweep rollouts, last step, ball offset
   assert np.abs(ball).max() > 0.05
   insert = parity.trajectory("insert-2", "mujoco", STEPS)
