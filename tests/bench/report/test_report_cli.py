@@ -65,7 +65,18 @@ def test_an_unreadable_results_file_is_left_out_and_named_not_fatal(root, conten
   assert (root / "runs" / "bad.json").read_text() == content   # the file itself is left as it was
 
 
-def test_plot_leaves_an_unreadable_file_out_and_draws_the_rest(root, capsys):
+def _no_png(monkeypatch):
+  """Figures drawn but not encoded (savefig is most of a figure's time); the file is still written."""
+  from bench.report import figures
+  def save(fig, path):
+    figures.plt.close(fig)
+    results.write_text(path, b"")
+    return path
+  monkeypatch.setattr(figures, "_save", save)
+
+
+def test_plot_leaves_an_unreadable_file_out_and_draws_the_rest(root, capsys, monkeypatch):
+  _no_png(monkeypatch)
   (root / "runs" / "empty.json").write_text("")
   (root / "runs" / "newer.json").write_text('{"schema": 99, "kind": "run"}')
   code, err = run(["plot", "--results", str(root)], capsys)

@@ -52,7 +52,8 @@ def test_figures_draw_the_most_seeded_of_otherwise_equal_runs():
   assert sorted(r.run_id for r in figures.most_seeded([few, many, other, world])) == ["mtac_w", "mtac_y", "mtac_z"]
 
 
-def test_sweep_figures_keep_seed_counts_apart(tmp_path):
+def test_sweep_figures_keep_seed_counts_apart(tmp_path, monkeypatch):
+  monkeypatch.setattr(figures, "_save", lambda fig, path: (figures.plt.close(fig), path)[1])   # names, not pixels
   runs = [Run.from_doc(fake_run("mtac", seeds=s, config={"alpha": a}, run_id=f"a{a}_{s}")) for s in (5, 2) for a in (0.0, 0.5)]
   runs.append(Run.from_doc(fake_run("mtac", seeds=7, run_id="a0.5_7")))   # one alpha alone: no figure
   names = sorted(p.name for p in figures.sweeps(runs, tmp_path))
