@@ -46,7 +46,7 @@ class TaskSpec(abc.ABC):
   study_episodes: ClassVar[int] = 3000   # episodes per task in `bench run`'s study (the paper's budget)
   # The study's budget under the parallel protocol (algos/config.py), in env steps per task,
   # algorithm and seed: where the best algorithm's seed-mean success curve has flattened.
-  study_env_steps: ClassVar[int] = 2_000_000
+  study_env_steps: ClassVar[int] = 3_000_000
   # Control steps in a row that `success` must hold for the task to succeed (Grasp's "held for a
   # few steps"). The env counts them in `info["streak"]` (envs/env.py), so that every backend and
   # a shared world (envs/world.py) carry the same memory.

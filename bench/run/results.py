@@ -22,7 +22,7 @@ from bench.errors import LinkarmError
 from bench.run.paths import DEFAULT_HELP, default_root
 
 SCHEMA_VERSION = 1
-KINDS = ("run", "speed", "parity")
+KINDS = ("run", "speed", "parity", "reference")   # reference: bench/brax_ppo.py
 # What the readers (leaderboard, plots, render, speed merging) index without checking.
 REQUIRED = {"run": ("run_id", "algo", "tasks", "family", "backend", "config", "curves", "reduced",
                     "episodes_per_task", "device", "versions"),

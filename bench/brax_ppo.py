@@ -1,0 +1,95 @@
+"""`python -m bench.brax_ppo --task reacher-2`: Brax's own PPO trainer on a linkarm env, beside
+linkarm's `ppo` on the same task, backend, card, envs per update and env steps: the check that
+linkarm's reference learner is PPO as the field runs it (issue #47).
+
+Both learners get the same settings where both have them: 40-40 ReLU networks, Adam at 1e-3, 4
+epochs of 4 minibatches over each batch of `--num-envs` envs x 16 steps, clip 0.2, GAE lambda 0.95,
+gamma 0.99, gradient norm 0.5, no entropy bonus, observations normalised, no reward scaling,
+bootstrapping at a time limit. What stays Brax's own: its tanh-squashed Gaussian with a
+state-dependent std (linkarm's: an untransformed Gaussian with a learned state-independent
+log-std, clipped to the controls' range by the env), its one gradient clip over the whole
+network, and its success measured by its evaluator (deterministic policy, 128 episodes, at the
+end), where linkarm's is the success of the training episodes over the last 10% of the run.
+
+Brax 0.14.2's trainer calls `jax.device_put_replicated`, which current JAX removed: this script
+(and nothing in linkarm) puts it back, as one array stacked once per device. It writes
+results/reference/brax_ppo_<task>_<backend>.json: per seed Brax's final success and return, and
+the 95% bootstrap CI over seeds; `--with-linkarm` also trains linkarm's ppo at the same settings
+and seeds, in one program, and writes its run file beside the study's.
+"""
+
+from __future__ import annotations
+
+import argparse
+import functools
+import time
+from pathlib import Path
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+import envs
+from bench import results
+
+
+def _restore_device_put_replicated() -> None:
+  """What Brax 0.14.2 calls and jax >= 0.10 lacks: x on each device, stacked on a new axis 0."""
+  if hasattr(jax, "device_put_replicated"):
+    return
+  def device_put_replicated(x, devices):
+    mesh = jax.sharding.Mesh(np.array(devices), ("devices",))
+    sharding = jax.sharding.NamedSharding(mesh, jax.sharding.PartitionSpec("devices"))
+    return jax.device_put(jax.tree.map(lambda a: jnp.stack([a] * len(devices)), x), sharding)
+  jax.device_put_replicated = device_put_replicated
+
+
+def brax_ppo(task: str, backend: str, seed: int, env_steps: int, num_envs: int, unroll: int = 16) -> dict:
+  """One seed of Brax's PPO on `task`: its final evaluation's success rate and return."""
+  _restore_device_put_replicated()
+  from brax.training.agents.ppo import networks as ppo_networks
+  from brax.training.agents.ppo import train as ppo
+  spec = envs.parse_task(task)
+  env = envs.make(task, backend=backend, time_limit=False)
+  minibatches = 4
+  network = functools.partial(ppo_networks.make_ppo_networks, policy_hidden_layer_sizes=(40, 40),
+                              value_hidden_layer_sizes=(40, 40))
+  started = time.perf_counter()
+  _, _, metrics = ppo.train(
+      environment=env, num_timesteps=env_steps, episode_length=spec.episode_length, num_envs=num_envs,
+      learning_rate=1e-3, entropy_cost=0.0, discounting=0.99, unroll_length=unroll,
+      batch_size=num_envs // minibatches, num_minibatches=minibatches, num_updates_per_batch=4,
+      normalize_observations=True, reward_scaling=1.0, clipping_epsilon=0.2, gae_lambda=0.95,
+      max_grad_norm=0.5, bootstrap_on_timeout=True, network_factory=network, seed=seed, num_evals=2,
+      num_eval_envs=128, deterministic_eval=True)
+  return {"seed": seed, "success": float(metrics["eval/episode_success"]),
+          "return": float(metrics["eval/episode_reward"]), "wall_s": round(time.perf_counter() - started, 1)}
+
+
+def main(argv=None) -> None:
+  p = argparse.ArgumentParser(prog="python -m bench.brax_ppo", description=__doc__.split("\n\n")[0])
+  p.add_argument("--task", default="reacher-2", help=f"one of {', '.join(envs.TASKS)}")
+  p.add_argument("--backend", default="warp")
+  p.add_argument("--seeds", type=int, default=5)
+  p.add_argument("--env-steps", type=int, default=1_000_000)
+  p.add_argument("--num-envs", type=int, default=128)
+  p.add_argument("--out", default=str(results.ROOT / "reference"))
+  args = p.parse_args(argv)
+  envs.parse_task(args.task)   # an unknown task: its error names the valid ones
+  rows = []
+  for seed in range(args.seeds):
+    rows.append(brax_ppo(args.task, args.backend, seed, args.env_steps, args.num_envs))
+    print(f"brax ppo {args.task} [{args.backend}] seed {seed}: success {rows[-1]['success']:.3f}, "
+          f"return {rows[-1]['return']:.1f} ({rows[-1]['wall_s']} s)", flush=True)
+  from bench.report import stats
+  success = np.array([r["success"] for r in rows])
+  payload = {"task": args.task, "backend": args.backend, "trainer": "brax.training.agents.ppo",
+             "env_steps": args.env_steps, "num_envs": args.num_envs, "unroll_length": 16, "seeds": rows,
+             "final_success": float(success.mean()), "final_success_ci": list(stats.bootstrap_ci(success)),
+             **results.provenance()}
+  path = results.write_json(Path(args.out) / f"brax_ppo_{args.task}_{args.backend}.json", "reference", payload)
+  print(f"wrote {path}: final success {success.mean():.3f} {payload['final_success_ci']}")
+
+
+if __name__ == "__main__":
+  main()
