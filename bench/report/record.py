@@ -113,7 +113,8 @@ class Run:
     if kind == "parallel":
       budget = config.get("env_steps", budget)
     fam = envs.FAMILIES.get(family)
-    study = fam is not None and kind == "paper" and budget == fam.study_episodes
+    # The family's study budget: episodes (paper), env steps (parallel; TaskSpec.study_env_steps).
+    study = fam is not None and budget == (fam.study_episodes if kind == "paper" else getattr(fam, "study_env_steps", None))
     seeds = len(doc["curves"][tasks[0]]["success"]) if tasks and tasks[0] in doc.get("curves", {}) else config.get("seeds", 0)
     protocol = Protocol(kind, config.get("num_envs", 1), int(budget), study, seeds, bool(doc.get("share_world")),
                         config.get("unroll_length", 16) if kind == "parallel" else 0)

@@ -33,6 +33,10 @@ def test_parallel_protocol_is_read_from_the_config():
   run = Run.from_doc(fake_run("a2c", config={"protocol": "parallel", "num_envs": 64, "env_steps": 10**6}))
   assert run.protocol.kind == "parallel" and run.protocol.budget == 10**6 and run.protocol.suffix() == "_par64x16"
   assert run.protocol.faithfulness() > Run.from_doc(fake_run("a2c")).protocol.faithfulness()
+  import envs
+  budget = envs.FAMILIES["reacher"].study_env_steps   # the family's study budget in env steps
+  study = Run.from_doc(fake_run("a2c", config={"protocol": "parallel", "env_steps": budget}))
+  assert study.protocol.study_budget and not run.protocol.study_budget
   with pytest.raises(ValueError, match="not one of paper, parallel"):
     Protocol("other", 1, 1, True, 1, False)
 
