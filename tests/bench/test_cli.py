@@ -17,8 +17,8 @@ def run(argv, capsys):
 
 
 BAD = [
-    (["train", "--algo", "ppo"], "valid algorithms: a2c, mtac, distral-1col, distral-2col"),
-    (["train", "--algo", "mtac@lr=2"], "field one of mtac's settings n_step, gamma, init_log_std, entropy_coef, alpha"),
+    (["train", "--algo", "nope"], "valid algorithms: a2c, mtac, distral-1col, distral-2col"),
+    (["train", "--algo", "mtac@lr=2"], "field one of mtac's settings n_step, gamma, init_log_std, entropy_coef"),
     (["train", "--algo", "a2c@alpha=0"], "field one of a2c's settings n_step"),
     (["train", "--algo", "distral-1col@alpha=0"], "kl_coef, ent_coef; got 'alpha=0'"),
     (["train", "--algo", "mtac@alpha=2"], "alpha must be in [0, 1]"),
@@ -27,7 +27,7 @@ BAD = [
     (["speed", "--backend", "mjx,mjx"], "backend(s) mjx listed more than once"),
     (["run", "--alpha-sweep", "0,2", "--no-speed"], "comma list of numbers in [0, 1]"),
     (["run", "--alpha-sweep", "0,2"], "comma list of numbers in [0, 1]"),   # before any speed point
-    (["run", "--algo", "ppo"], "valid algorithms"),
+    (["run", "--algo", "nope"], "valid algorithms"),
     (["train", "--tasks", "reacher-7"], "valid link counts are 2 to 4"),
     (["train", "--tasks", "pusher-2"], "valid tasks: reacher-2"),
     (["train", "--backend", "physx"], "valid backends: mujoco, mjx"),
@@ -187,7 +187,9 @@ def test_run_refuses_to_start_over_a_cut_short_run_before_anything_runs(capsys, 
   from bench import speed, train
   cut_short = tmp_path / "checkpoints" / "x.npz"
   cut_short.parent.mkdir()
-  cut_short.write_bytes(b"state")
+  import jax.numpy as jnp
+  from bench.run import checkpoint
+  checkpoint.save(cut_short, {"w": jnp.zeros(2)}, [], {"chunks_done": 1, "run_id": "x"})
   monkeypatch.setattr(train, "checkpoint_path", lambda job, out, ckpt=None: cut_short)
   monkeypatch.setattr(speed, "measure_point", lambda *a: pytest.fail("measured before refusing"))
   code, err = run(["run", "--quick", "--backend", "mujoco", "--results", str(tmp_path)], capsys)
