@@ -23,6 +23,10 @@ Tolerances (max |qpos - qpos_ref| over parity's four 150-step rollouts, rad or m
   2.6 rad against the free arm, and the sweep pushes the ball 0.45 m.
 - brax-positional and brax-spring must refuse every task with the documented ValueError (they
   ignore joint damping and armature, which every task has).
+- Grasp over its first 50 steps, not 150 (tests/envs/test_parity.py says why: since the 0.3 N*m
+  motors the sweep strikes the ball on every turn, and the repeated impacts amplify any difference
+  chaotically; 50 steps are the sweep's first pass through the ball). The measurements above were
+  made with the 0.1 N*m motors over 150 steps.
 NaN or Inf is never hidden: parity's `nonfinite_steps` must be 0.
 """
 
@@ -41,6 +45,11 @@ STEPS = 150
 TASKS = ("reacher-2", "insert-2", "grasp-2")
 
 
+def steps(task):
+  """The rollout length that parity compares on `task` (see the module docstring)."""
+  return 50 if task.startswith("grasp") else STEPS
+
+
 def needs(backend):
   return pytest.mark.skipif(backend not in envs.available_backends(),
                             reason=f"backend {backend} is not installed")
@@ -48,7 +57,7 @@ def needs(backend):
 
 @functools.lru_cache(maxsize=None)
 def reference(task):
-  return parity.trajectory(task, parity.REFERENCE, STEPS)
+  return parity.trajectory(task, parity.REFERENCE, steps(task))
 
 
 def nested_trajectory(task, backend):
@@ -68,7 +77,7 @@ def nested_trajectory(task, backend):
 
 
 def check_parity(task, backend, tolerance, early_tolerance=None, qvel_tolerance=None):
-  row = parity.compare(task, backend, steps=STEPS, reference=reference(task))
+  row = parity.compare(task, backend, steps=steps(task), reference=reference(task))
   assert row["nonfinite_steps"] == 0, row
   assert row["max_error"] < tolerance, row
   if qvel_tolerance is not None:
