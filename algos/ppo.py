@@ -159,5 +159,5 @@ class PPO(Algorithm):
 
 
 def _clip(grads, max_norm: float):
-  norm = optax.global_norm(grads)
+  norm = optax.tree.norm(grads)
   return jax.tree.map(lambda g: g * jnp.minimum(1.0, max_norm / (norm + 1e-12)), grads)
