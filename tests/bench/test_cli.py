@@ -175,8 +175,8 @@ def test_envs_command_lists_nine_tasks_and_one_padded_size_per_family(capsys):
 def test_a_library_value_error_is_shown_whole_not_as_bad_input(monkeypatch, tmp_path):
   """A ValueError from JAX or NumPy deep in a run is a bug: its traceback, not a one-line 'error:'."""
   import numpy as np
-  from bench import leaderboard
-  monkeypatch.setattr(leaderboard, "render", lambda *a: np.zeros(2).reshape(3))   # numpy raises
+  from bench.report import build
+  monkeypatch.setattr(build, "leaderboard_files", lambda *a: np.zeros(2).reshape(3))   # numpy raises
   (tmp_path / "runs").mkdir()
   with pytest.raises(ValueError, match="reshape"):
     main(["leaderboard", "--results", str(tmp_path)])

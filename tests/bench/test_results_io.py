@@ -15,13 +15,15 @@ def test_a_revised_task_changes_the_run_id_and_only_then():
   from bench.train import Job
   cfg = algos.Config(seeds=1, episodes=5)
   reacher, grasp = (Job(cfg, ("a2c",), tuple(f"{f}-{n}" for n in (2, 3, 4)), "mjx") for f in ("reacher", "grasp"))
-  assert reacher.task_revisions == {"reacher-2": 1, "reacher-3": 1, "reacher-4": 1}
-  assert grasp.task_revisions == {"grasp-2": 3, "grasp-3": 3, "grasp-4": 3}
-  import hashlib   # the id of revision-1 tasks is what it was before revisions existed
-  legacy = hashlib.sha1(json.dumps([cfg.to_dict(), reacher.tasks, 0, ("a2c",)], sort_keys=True).encode()).hexdigest()[:8]
-  assert reacher.run_id.endswith(legacy)
-  legacy = hashlib.sha1(json.dumps([cfg.to_dict(), grasp.tasks, 0, ("a2c",)], sort_keys=True).encode()).hexdigest()[:8]
-  assert not grasp.run_id.endswith(legacy)
+  assert reacher.task_revisions == {"reacher-2": 2, "reacher-3": 2, "reacher-4": 2}
+  assert grasp.task_revisions == {"grasp-2": 4, "grasp-3": 4, "grasp-4": 4}
+  import hashlib   # the id of revision-1 tasks is what it was before revisions existed; revised ones hash them
+  for job in (reacher, grasp):
+    legacy = hashlib.sha1(json.dumps([cfg.to_dict(), job.tasks, 0, ("a2c",)], sort_keys=True).encode()).hexdigest()[:8]
+    assert not job.run_id.endswith(legacy)
+    revised = {t: r for t, r in job.task_revisions.items()}
+    now = hashlib.sha1(json.dumps([cfg.to_dict(), job.tasks, 0, ("a2c",), revised], sort_keys=True).encode()).hexdigest()[:8]
+    assert job.run_id.endswith(now)
   # A run in one shared world is another run (its contact physics differs at the solver's
   # tolerance); separate worlds keep the ids they had.
   shared = Job(cfg, ("a2c",), envs.family_tasks("reacher"), "mjx", share_world=True)
