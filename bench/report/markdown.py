@@ -20,6 +20,7 @@ FINAL = (f"Final success: the mean of the last {stats.FINAL_FRACTION:.0%} of eac
 # The repository README's headline: this backend's runs (MuJoCo C, the reference physics every
 # other backend is checked against: `bench parity`), where it has any.
 HEADLINE_BACKEND = "mujoco"
+PROTOCOL_WORDS = {"parallel": "the parallel protocol", "paper": "the paper's protocol"}
 README_LINES = 80   # results/README.md: one screen
 README_START, README_END = "<!-- headline: written by `python -m bench leaderboard` -->", "<!-- /headline -->"
 
@@ -151,11 +152,14 @@ def _families(runs) -> list[str]:
 
 def readme_headline(res: Results) -> str:
   """A short table for the repository's README: per algorithm, final success over each family's
-  three tasks (mean of the per-task means) on HEADLINE_BACKEND, the paper's protocol."""
+  three tasks (mean of the per-task means) on HEADLINE_BACKEND (else the first backend with runs),
+  under the parallel protocol where it has runs, else the paper's."""
   runs = res.runs
   present = views.backends(runs, label=True)
   backend = HEADLINE_BACKEND if HEADLINE_BACKEND in present else (present[0] if present else None)
-  cells = views.headline(runs, backend, "paper") if backend else {}
+  # The study's protocol (parallel, `bench run`'s default) where it has runs, else the paper's.
+  kind, cells = next(((k, c) for k in ("parallel", "paper") if (c := views.headline(runs, backend, k))),
+                     ("paper", {})) if backend else ("paper", {})
   if not cells:
     return "No full runs yet.\n"
   families = [f for f in _families(runs) if any(t.startswith(f + "-") for _, t in cells)]
@@ -168,7 +172,8 @@ def readme_headline(res: Results) -> str:
     return format_ci(est, (lo, hi))
   seeds = "/".join(sorted({str(s.seeds) for s in cells.values()}))
   return "\n".join([f"Final success on `{backend}`, mean over each family's 2-, 3- and 4-link tasks [95% CI], "
-                    f"{seeds} seeds, the paper's protocol:", ""]
+                    f"{seeds} seeds, {PROTOCOL_WORDS[kind]} "
+                    f"([results/README.md](results/README.md) has each task and run):", ""]
                    + _table(["algorithm"] + [f.capitalize() for f in families],
                             [[_name(a)] + [cell(a, f) for f in families] for a in algos_])).rstrip() + "\n"
 
