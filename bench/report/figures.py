@@ -130,18 +130,22 @@ def family_curves(runs: list[Run], out: Path) -> list[Path]:
       for j, task in enumerate(tasks):
         if task not in r.curves:
           continue
+        # The paper's axis is episodes; the parallel protocol's budget is env steps (per task and
+        # seed), and its algorithms end episodes at different rates, so it is drawn against those.
+        x = r.curves[task].steps if kind == "parallel" and r.curves[task].steps is not None else r.curves[task].episodes
         for row, (key, _) in enumerate(METRICS):
-          _band(axes[row, j], r.curves[task].episodes, _curve(r, task, key), r.algo, colour(r.algo), key)
+          _band(axes[row, j], x, _curve(r, task, key), r.algo, colour(r.algo), key)
     for j, task in enumerate(tasks):
       axes[0, j].set_title(task)
       for row, (_, label) in enumerate(METRICS):
         if j == 0:
           axes[row, j].set_ylabel(label)
-        axes[row, j].set_xlabel("episodes")
+        axes[row, j].set_xlabel("env steps per task and seed" if kind == "parallel" else "episodes")
         axes[row, j].grid(alpha=0.3)
     axes[0, 0].legend(fontsize=8)
-    fig.suptitle(f"{family} on {group[0].backend_label}, {_seeds(group)} seeds, "
-                 + (f"{per_update} episode(s) per update" if kind == "paper" else group[0].protocol.describe()) + f", {BAND}" + (" (REDUCED --quick run)" if reduced else ""))
+    fig.suptitle(f"{family} on {group[0].backend_label}, "
+                 + (f"{_seeds(group)} seeds, {per_update} episode(s) per update" if kind == "paper"
+                    else group[0].protocol.describe()) + f", {BAND}" + (" (REDUCED --quick run)" if reduced else ""))
     paths.append(_save(fig, out / f"curves_{family}_{backend_file}{_suffix(group[0])}{'_quick' if reduced else ''}.png"))
   return paths
 
