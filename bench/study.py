@@ -26,7 +26,7 @@ from bench import leaderboard, plots, speed
 from bench.run import results
 from bench import train as train_cmd
 
-QUICK = {"families": ("reacher",), "seeds": 3, "episodes": 150, "env_steps": 40_000, "num_envs": 16,
+QUICK = {"families": ("reacher",), "seeds": 3, "episodes": 150, "env_steps": 25_000, "num_envs": 8,
          "batches": (1, 16)}
 
 
