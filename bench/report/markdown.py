@@ -336,6 +336,35 @@ def meets_bar(s) -> bool:
   return (s.mean() >= BAR_MEAN and lo >= BAR_LO and s.seeds >= BAR_SEEDS and s.run.protocol.budget <= BAR_STEPS)
 
 
+# Issue #48: a budget is long enough when the best algorithm's seed-mean success curve has
+# flattened: over the run's last 10% it rose by less than this against the 10% before.
+FLAT_RISE = 0.02
+
+
+def flattening_rows(runs) -> list[tuple]:
+  """Per task, backend and parallel protocol: (task, backend, protocol, best algorithm, its final
+  success, the rise of its seed-mean success over the last 10% of the run against the 10% before).
+  The best of the paper's algorithms: the budget is there for their comparison (the reference's own
+  curve is the learnability table's)."""
+  import numpy as np
+  import algos
+  best = {}
+  for run in views.full(runs):
+    if run.protocol.kind != "parallel" or not run.at_defaults or run.algo not in algos.PAPER_ALGOS:
+      continue
+    for task in run.tasks:
+      s = scores(run, task)
+      key = (task, run.backend_label, run.protocol.describe())
+      if key not in best or s.mean() > best[key].mean():
+        best[key] = s
+  rows = []
+  for (task, backend, protocol), s in best.items():
+    curve = np.nanmean(s.run.curves[task].success, axis=0)
+    k = max(1, len(curve) // 10)
+    rows.append((task, backend, protocol, s.run.label, s.mean(), float(np.nanmean(curve[-k:]) - np.nanmean(curve[-2 * k:-k]))))
+  return sorted(rows, key=lambda r: (envs.TASKS.index(r[0]) if r[0] in envs.TASKS else 99, r[1:3]))
+
+
 def learnability(res: Results) -> str:
   rows = learnability_rows(res.runs)
   fmt = lambda e: "-" if e is None else f"{e:.3g}"
@@ -349,6 +378,16 @@ def learnability(res: Results) -> str:
                   [[s.task, s.run.backend_label, s.run.protocol.describe(), fmt(s.reached(0.5, "steps")),
                     fmt(s.reached(0.9, "steps")), format_ci(s.mean(), s.ci()), s.seeds, s.run.cards_label,
                     "yes" if meets_bar(s) else "no"] for s in rows]) if rows else ["Not measured yet.", ""]
+  flat = flattening_rows(res.runs)
+  lines += ["## Has the study's budget flattened?", "",
+            "Per task and parallel-protocol run: of the paper's algorithms, the one with the highest final success, "
+            "and how much its seed-mean success rose over the last 10% of the run against the 10% before; flattened "
+            f"when the rise is under {FLAT_RISE} (or the success is at least 0.98); flat below 0.05 success is "
+            "nothing learned, not convergence.", ""]
+  verdict = lambda m, r: "nothing learned" if m < 0.05 else "yes" if r < FLAT_RISE or m >= 0.98 else "no"
+  lines += _table(["task", "backend", "protocol", "best algorithm", "final success", "rise over the last 10%", "flattened"],
+                  [[t, b, p, a, f"{m:.2f}", f"{r:+.3f}", verdict(m, r)]
+                   for t, b, p, a, m, r in flat]) if flat else ["No parallel-protocol runs of the paper's algorithms yet.", ""]
   return "\n".join(lines).rstrip() + "\n"
 
 

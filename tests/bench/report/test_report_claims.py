@@ -155,3 +155,24 @@ def test_the_study_time_sums_each_familys_program():
   [t] = views.study_times(runs)
   assert (t.backend, t.kind, t.families, t.wall_s, t.env_steps) == ("warp", "paper", ("reacher", "insert"), 400.0, 1.2e5)
   assert t.per_family[0] == ("reacher", 100.0, pytest.approx(600.0))   # 2 runs x 3 tasks x 1e4 steps / 100 s
+
+
+def test_the_budget_has_flattened_when_the_best_paper_algorithms_curve_stops_rising():
+  """details/learnability.md's check of a parallel-protocol budget (issue #48): the best of the
+  paper's algorithms (ppo, the reference, is read by the learnability table instead), its rise over
+  the last 10% of the run against the 10% before."""
+  from bench.report import markdown
+  parallel = {"protocol": "parallel", "num_envs": 8, "env_steps": 2000}
+  rising = fake_run("mtac", seeds=4, points=20, config=parallel, run_id="mtac_p")
+  flat = fake_run("a2c", seeds=4, points=20, config=parallel, run_id="a2c_p")
+  ppo = fake_run("ppo", seeds=4, points=20, config=parallel, run_id="ppo_p")
+  for doc, curve in ((rising, [i / 20 for i in range(20)]), (flat, [0.3] * 20), (ppo, [1.0] * 20)):
+    for c in doc["curves"].values():
+      c["success"] = [curve] * 4
+  rows = markdown.flattening_rows([Run.from_doc(d) for d in (rising, flat, ppo)])
+  [(task, _, _, best, final, rise), *_] = rows
+  # mtac ends highest (0.925 over its last two points, against a2c's 0.3; ppo is not a paper algorithm),
+  # and rose by 0.1 from points 16-17 (0.8, 0.85) to 18-19 (0.9, 0.95): not flattened.
+  assert (task, best) == ("reacher-2", "mtac")
+  assert final == pytest.approx(0.925) and rise == pytest.approx(0.1)
+  assert rise > markdown.FLAT_RISE
