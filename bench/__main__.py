@@ -15,7 +15,7 @@ from bench import cli  # noqa: F401
 from bench.errors import LinkarmError
 
 # Each command is one module with add_parser(subparsers); list it here once.
-COMMANDS = ("bench.envs_cmd", "bench.parity", "bench.speed", "bench.train", "bench.study",
+COMMANDS = ("bench.envs_cmd", "bench.cli.parity", "bench.cli.speed", "bench.train", "bench.study",
             "bench.cli.leaderboard", "bench.cli.plot", "bench.render")
 
 

@@ -22,7 +22,8 @@ from pathlib import Path
 
 import algos
 import envs
-from bench import leaderboard, plots, speed
+from bench import leaderboard, plots
+from bench.measure import speed
 from bench.run import results
 from bench import train as train_cmd
 

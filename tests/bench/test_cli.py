@@ -138,9 +138,10 @@ def test_episodes_default_to_the_tasks_study_budget(argv, episodes, tmp_path, mo
 def test_speed_batch_defaults_per_mode():
   """--batch counts worlds, or with --train episodes per task per update: the physics matrix's
   sizes would ask the trainer for 131072 episodes per task per update."""
-  from bench import speed
+  from bench.cli import speed as speed_cli
+  from bench.measure import speed
   from bench.__main__ import build_parser
-  fill = lambda argv: speed._fill_defaults(build_parser().parse_args(["speed", *argv])).batch
+  fill = lambda argv: speed_cli._fill_defaults(build_parser().parse_args(["speed", *argv])).batch
   assert fill([]) == speed.DEFAULT_BATCHES
   assert fill(["--train"]) == "1"
   assert fill(["--train", "--batch", "4"]) == "4"
@@ -184,7 +185,8 @@ def test_a_library_value_error_is_shown_whole_not_as_bad_input(monkeypatch, tmp_
 
 def test_run_refuses_to_start_over_a_cut_short_run_before_anything_runs(capsys, tmp_path, monkeypatch):
   """`bench run` without --resume would overwrite a family's checkpoint an hour in: refused first."""
-  from bench import speed, train
+  from bench import train
+  from bench.measure import speed
   cut_short = tmp_path / "checkpoints" / "x.npz"
   cut_short.parent.mkdir()
   import jax.numpy as jnp

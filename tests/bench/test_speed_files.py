@@ -1,4 +1,4 @@
-"""bench/speed.py's files: points merged over calls, --resume, failed and unsupported points, the
+"""bench/measure/speed.py's files: points merged over calls, --resume, failed and unsupported points, the
 MuJoCo C baseline (moved here from tests/bench/test_results.py when the report became bench/report/)."""
 
 import json
@@ -15,7 +15,7 @@ from bench.report import load, speed_tables
 def test_speed_points_merge_over_calls(tmp_path, monkeypatch, capsys):
   """A matrix filled in over several calls: a later call adds its points, replaces the ones it
   re-measures, and keeps nothing measured under other versions of a package both calls had."""
-  from bench import speed
+  from bench.measure import speed
   path = tmp_path / "mjx.json"
   point = lambda task, batch, v: {"task": task, "batch": batch, "backend": "mjx", "env_steps_per_s": v}
   speed.write_merged(path, [point("reacher-3", 64, 1.0), point("reacher-2", 64, 2.0)], complete=True)
@@ -50,7 +50,7 @@ def test_speed_points_merge_over_calls(tmp_path, monkeypatch, capsys):
 def test_speed_resume_measures_only_the_missing_points(tmp_path, monkeypatch, capsys):
   """`bench speed --resume` fills in a matrix over calls; a file whose rows were relabelled by hand
   (not measured under today's names) is neither kept nor counted as measured."""
-  from bench import speed
+  from bench.measure import speed
   measured = []
   def fake_point(task, backend, batch, steps):
     measured.append((task, batch))
@@ -77,7 +77,7 @@ def test_a_point_that_fails_at_run_time_is_recorded_and_measured_again_on_resume
   """A backend error on one point (on an H100, MJX's Warp graph capture: "Warp error: unknown
   stream") is recorded as failed, with the reason, the other points still run, the matrix says
   "failed", and `--resume` tries that point again."""
-  from bench import speed
+  from bench.measure import speed
   calls = []
   def physics(task, backend, batch, steps):
     calls.append((task, batch))
@@ -143,7 +143,7 @@ def test_training_speed_of_algorithms_trained_together_at_several_seeds(tmp_path
 
 def test_training_speed_resume_measures_only_the_missing_algorithms(tmp_path, monkeypatch):
   """Algorithms measured one program each: `--resume` measures the ones the file lacks, not all."""
-  from bench import speed
+  from bench.measure import speed
   calls = []
   def fake(family, backend, num_envs, updates, names, seeds, together, **fuse):
     calls.append(tuple(names))
@@ -158,7 +158,7 @@ def test_training_speed_resume_measures_only_the_missing_algorithms(tmp_path, mo
 def test_a_world_gone_non_finite_counts_once_and_invalidates_the_point(monkeypatch):
   """Bad in the raw run and at every step of the env's (auto-reset restarts it NaN): one world."""
   import jax.numpy as jnp
-  from bench import speed
+  from bench.measure import speed
   cls = type(envs.parse_task("reacher-2"))
   start = cls.initial_state
   monkeypatch.setattr(cls, "initial_state", lambda self, key: (start(self, key)[0], jnp.full(self.n_links, jnp.nan)))
@@ -171,7 +171,7 @@ def test_a_diverging_mujoco_c_baseline_is_not_valid(monkeypatch):
   next world of its thread, leaving finite states: each such world is counted, wherever it falls."""
   import jax
   import jax.numpy as jnp
-  from bench import speed
+  from bench.measure import speed
   monkeypatch.setattr(speed, "host_cores", lambda: 2)   # fewer threads than worlds, on any machine
   cls = type(envs.parse_task("reacher-2"))
   mjcf, start = cls.mjcf, cls.initial_state
@@ -192,7 +192,7 @@ def test_a_diverging_mujoco_c_baseline_is_not_valid(monkeypatch):
 def test_speed_resume_keeps_the_baseline_and_remeasures_at_other_steps(tmp_path, monkeypatch):
   """`--resume` measures the MuJoCo C baseline only where its file lacks the task (or holds a row
   judged before `stopped_worlds`), and a point measured with another --steps counts as missing."""
-  from bench import speed
+  from bench.measure import speed
   measured = []
   def fake_point(task, backend, batch, steps):
     measured.append((backend, task, steps))
@@ -218,7 +218,7 @@ def test_speed_resume_keeps_the_baseline_and_remeasures_at_other_steps(tmp_path,
 def test_a_process_that_dies_mid_point_leaves_that_point_failed(tmp_path, monkeypatch):
   """A point that takes its process down (a segfault, `timeout`) stays in the file as failed, not
   as a silent gap, and `--resume` measures it again; a good row from an earlier call is kept."""
-  from bench import speed
+  from bench.measure import speed
   fatal = {8}
   def point(task, backend, batch, steps):
     if batch in fatal:

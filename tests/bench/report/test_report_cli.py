@@ -162,10 +162,10 @@ def test_the_committed_report_fits_its_budgets():
 
 
 def test_speed_constants_match_bench_speed():
-  """speed_tables copies two names of bench/speed.py so that a report never imports brax."""
+  """speed_tables copies two names of bench/measure/speed.py so that a report never imports brax."""
   import re
   from bench.report import speed_tables
-  src = (build.CODE_ROOT / "bench" / "speed.py").read_text()
+  src = (build.CODE_ROOT / "bench" / "measure" / "speed.py").read_text()
   assert re.search(r'^ROLLOUT = "([^"]+)"', src, re.M).group(1) == speed_tables.ROLLOUT
   assert re.search(r'^DEFAULT_BATCHES = "([^"]+)"', src, re.M).group(1) == speed_tables.DEFAULT_BATCHES
 
@@ -190,7 +190,7 @@ def test_no_import_circle_under_bench_and_no_speed_module_in_the_report():
           for p in (top / "bench").rglob("*.py")}
   graph = {m: {i for i in _imports(p) if i in mods and i != m} for m, p in mods.items()}
   for m in [m for m in mods if m.startswith("bench.report")] + ["bench.leaderboard", "bench.plots", "bench.cli.leaderboard", "bench.cli.plot"]:
-    assert not {"bench.speed", "mujoco.rollout"} & _imports(mods[m]), m
+    assert not {"bench.speed", "bench.measure.speed", "mujoco.rollout"} & _imports(mods[m]), m
   def reach(m, seen):
     for n in graph[m]:
       if n not in seen:

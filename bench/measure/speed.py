@@ -1,4 +1,5 @@
-"""`python -m bench speed`: steps/s per backend, task and batch -> results/speed/<card>/<backend>.json.
+"""Speed measurement (`python -m bench speed`, bench/cli/speed.py): steps/s per backend, task and batch ->
+results/speed/<card>/<backend>.json.
 
 Counting: one step is one control step of one world (FRAME_SKIP = 2 physics steps of 10 ms).
 - raw: the backend's own `step`, vmapped over the batch and scanned `--steps` times in one jit.
@@ -18,7 +19,6 @@ again; it measures only what the files lack, the baseline's included, at the sam
 
 from __future__ import annotations
 
-import argparse
 import os
 import time
 import traceback
@@ -35,8 +35,6 @@ import algos
 import envs
 from envs.arm import FRAME_SKIP
 from bench.run import results
-from bench.run.paths import DEFAULT_HELP, default_root
-from bench.cli import UsageError, parse_list, positive_int, refuse_repeats
 
 DEFAULT_BATCHES = "1,64,1024,16384,131072"
 ROLLOUT_MAX_BATCH = 4096   # mujoco.rollout's batch: the largest --batch up to this
@@ -271,101 +269,39 @@ def measure_training(family: str, backend: str, num_envs: int, updates: int, alg
   return rows
 
 
-# --batch is both modes' flag, with a default of each mode's own.
-PHYSICS_DEFAULTS = {"tasks": ",".join(f"{family}-2" for family in envs.FAMILIES), "batch": DEFAULT_BATCHES,
-                    "steps": 100, "no_rollout": False}
-TRAIN_DEFAULTS = {"batch": "1", "algo": ",".join(algos.PAPER_ALGOS), "families": "reacher", "updates": 5, "seeds": 1,
-                  "together": False, "fuse_tasks": "off"}
-
-
-def add_parser(sub):
-  p = sub.add_parser("speed", help="steps/s per backend/task/batch -> results/speed/<card>/")
-  p.add_argument("--backend", default=envs.DEFAULT_BACKEND, help="comma list of backends")
-  # The defaults of each mode's own flags are filled in by main (PHYSICS_DEFAULTS, TRAIN_DEFAULTS),
-  # so that a flag given in the other mode is refused rather than silently ignored.
-  p.add_argument("--tasks", default=None, help=f"comma list (default {PHYSICS_DEFAULTS['tasks']})")
-  p.add_argument("--batch", default=None,
-                 help=f"comma list of batch sizes, worlds (default {DEFAULT_BATCHES}); with --train, episodes "
-                      f"per task per update (default {TRAIN_DEFAULTS['batch']}, the paper's protocol)")
-  p.add_argument("--steps", type=positive_int, default=None, help="control steps per measurement (default 100)")
-  p.add_argument("--no-rollout", action="store_true", help="skip the mujoco.rollout baseline")
-  p.add_argument("--train", action="store_true", help="measure training throughput instead")
-  p.add_argument("--algo", default=None, help="with --train: comma list (default: the paper's four, "
-                 f"{TRAIN_DEFAULTS['algo']})")
-  p.add_argument("--families", default=None, help="with --train: comma list (default reacher)")
-  p.add_argument("--updates", type=positive_int, default=None, help="with --train: updates measured (default 5)")
-  p.add_argument("--seeds", type=positive_int, default=None,
-                 help="with --train: seeds per program (vmapped; default 1)")
-  p.add_argument("--together", action="store_true",
-                 help="with --train: the listed algorithms as one program, as the study trains them")
-  p.add_argument("--fuse-tasks", default=None,
-                 help="with --train: comma list of off, on, world: a family's tasks stepped one after "
-                      "another, in one scan, or as one physics world (algos/train.py Trainer.fuse_tasks, "
-                      "share_world)")
-  p.add_argument("--out", default=str(default_root() / "speed"),
-                 help=f"the speed folder (default: speed/ under {DEFAULT_HELP}); one subfolder per card")
-  p.add_argument("--resume", action="store_true",
-                 help="skip the points the backend's file (and the baseline's) already holds from this device, "
-                      "these versions and this --steps; failed points are measured again")
-  p.set_defaults(run=main)
-
-
-def _fill_defaults(args: argparse.Namespace) -> argparse.Namespace:
-  """The mode's own flags with their defaults; a flag of the other mode, given, is refused."""
-  own, other = (TRAIN_DEFAULTS, PHYSICS_DEFAULTS) if args.train else (PHYSICS_DEFAULTS, TRAIN_DEFAULTS)
-  given = [f"--{k.replace('_', '-')}" for k in other if k not in own and getattr(args, k) not in (None, False)]
-  if given:
-    raise UsageError(f"{', '.join(given)} {'apply' if len(given) > 1 else 'applies'} "
-                     f"{'without' if args.train else 'only with'} --train; leave "
-                     f"{'them' if len(given) > 1 else 'it'} out")
-  return argparse.Namespace(**{**vars(args), **{k: v for k, v in own.items() if getattr(args, k) in (None, False)}})
-
-
-def main(args: argparse.Namespace) -> None:
-  args = _fill_defaults(args)
-  backends = parse_list(args.backend, envs.BACKENDS, "backend")
-  for backend in backends:   # an uninstalled one is refused before any point is measured
-    try:
-      envs.backends.get(backend)
-    except ValueError as e:
-      raise UsageError(str(e)) from None
-  tasks = parse_list(args.tasks, envs.TASKS, "task") if not args.train else []
-  try:
-    batches = [int(b) for b in args.batch.split(",")]
-  except ValueError:
-    batches = [0]
-  if min(batches) <= 0:
-    raise ValueError(f"--batch must be a comma list of positive integers, got {args.batch!r}")
-  refuse_repeats(batches, "batch size")
-  out = Path(args.out) / results.card_slug()
-  if args.train:
-    fuse_choices = parse_list(args.fuse_tasks, tuple(FUSE), "--fuse-tasks choice")
-    algo_names = parse_list(args.algo, tuple(algos.ALGOS), "algorithm")
-    families = parse_list(args.families, tuple(envs.FAMILIES), "family")
-    programs = ["+".join(algo_names)] if args.together else algo_names   # the rows' "algo"
-    for backend in backends:
-      path, rows = out / f"train_{backend}.json", []
-      measured = _measured(path) if args.resume else set()
-      for family in families:
-        for b in batches:
-          for fuse in fuse_choices:
-            points = [_POINT["train"]({"family": family, "algo": a, "num_envs": b, "seeds": args.seeds, **FUSE[fuse]})
-                      for a in programs]
-            todo = [a for a, point in zip(programs, points) if point not in measured]
-            if not todo:
-              print(f"train {family:<8} {backend:<12} E={b:<7} seeds={args.seeds:<4} fuse-tasks={fuse}: "
-                    "measured already (--resume)", flush=True)
-              continue
-            rows += measure_training(family, backend, b, args.updates, algo_names if args.together else todo,
-                                     args.seeds, args.together, **FUSE[fuse])
-            write_merged(path, rows, complete=False, mode="train")   # a call cut short keeps what it measured
-      print(f"wrote {write_merged(path, rows, complete=True, mode='train')}" if rows else f"{backend}: nothing measured")
-    return
+def training_files(backends, families, batches, fuse_choices, algo_names, seeds: int, updates: int,
+                   together: bool, out: Path, resume: bool = False) -> None:
+  """`measure_training` for every backend, family, batch (envs per task) and FUSE choice, merged into
+  <out>/train_<backend>.json after every point (a call cut short keeps what it measured); with
+  `resume`, the points the file already holds from this device and these versions are skipped."""
+  programs = ["+".join(algo_names)] if together else list(algo_names)   # the rows' "algo"
   for backend in backends:
-    physics_matrix(backend, tasks, batches, args.steps, out / f"{backend}.json", args.resume)
-  if not args.no_rollout:   # the MuJoCo C baseline, in its own file, at one batch per task
-    physics_matrix(ROLLOUT, tasks, [min(max(batches), ROLLOUT_MAX_BATCH)], args.steps, out / f"{ROLLOUT}.json",
-                   args.resume)
+    path, rows = out / f"train_{backend}.json", []
+    measured = _measured(path) if resume else set()
+    for family in families:
+      for b in batches:
+        for fuse in fuse_choices:
+          points = [_POINT["train"]({"family": family, "algo": a, "num_envs": b, "seeds": seeds, **FUSE[fuse]})
+                    for a in programs]
+          todo = [a for a, point in zip(programs, points) if point not in measured]
+          if not todo:
+            print(f"train {family:<8} {backend:<12} E={b:<7} seeds={seeds:<4} fuse-tasks={fuse}: "
+                  "measured already (--resume)", flush=True)
+            continue
+          rows += measure_training(family, backend, b, updates, algo_names if together else todo,
+                                   seeds, together, **FUSE[fuse])
+          write_merged(path, rows, complete=False, mode="train")   # a call cut short keeps what it measured
+    print(f"wrote {write_merged(path, rows, complete=True, mode='train')}" if rows else f"{backend}: nothing measured")
+
+
+def physics_files(backends, tasks, batches, steps: int, out: Path, resume: bool = False,
+                  rollout: bool = True) -> None:
+  """`physics_matrix` of every backend into <out>/<backend>.json, then (with `rollout`) the MuJoCo C
+  baseline in its own file at one batch per task, then the summary of the device's folder."""
+  for backend in backends:
+    physics_matrix(backend, tasks, batches, steps, out / f"{backend}.json", resume)
+  if rollout:   # the MuJoCo C baseline, in its own file, at one batch per task
+    physics_matrix(ROLLOUT, tasks, [min(max(batches), ROLLOUT_MAX_BATCH)], steps, out / f"{ROLLOUT}.json", resume)
   _summary(out)
 
 

@@ -1,0 +1,1 @@
+"""Measurement libraries (no argparse): speed (steps/s) and parity (against MuJoCo C)."""
