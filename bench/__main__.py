@@ -15,8 +15,8 @@ from bench import cli  # noqa: F401
 from bench.errors import LinkarmError
 
 # Each command is one module with add_parser(subparsers); list it here once.
-COMMANDS = ("bench.envs_cmd", "bench.cli.parity", "bench.cli.speed", "bench.train", "bench.study",
-            "bench.cli.leaderboard", "bench.cli.plot", "bench.render")
+COMMANDS = ("bench.cli.envs", "bench.cli.parity", "bench.cli.speed", "bench.cli.train", "bench.cli.run",
+            "bench.cli.leaderboard", "bench.cli.plot", "bench.cli.render")
 
 
 class Parser(argparse.ArgumentParser):

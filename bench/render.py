@@ -1,4 +1,5 @@
-"""`python -m bench render --task T [--run R]`: a GIF (or one PNG) of an arm, rendered offscreen.
+"""Rendering for `python -m bench render --task T [--run R]` (bench/cli/render.py): a GIF (or one PNG)
+of an arm, rendered offscreen.
 
 Without --run the policy is uniform random; with --run (a results/runs/*.json file) it is the
 mean action of that run's trained policy for the task (seed 0's parameters, saved next to the
@@ -9,7 +10,6 @@ set MUJOCO_GL to choose.
 
 from __future__ import annotations
 
-import argparse
 import io
 from pathlib import Path
 
@@ -21,8 +21,7 @@ import numpy as np
 
 import envs
 from bench.run import results
-from bench.run.paths import default_root
-from bench.cli import UsageError, positive_int
+from bench.errors import UsageError
 
 MAX_SIZE = 640   # the scenes' <visual><global offwidth/offheight> (envs/arm.py)
 
@@ -81,33 +80,11 @@ def frames(task: str, policy, steps: int, size: int, seed: int):
   return out
 
 
-def add_parser(sub):
-  p = sub.add_parser("render", help="a GIF of a policy (random without --run), rendered offscreen")
-  p.add_argument("--task", required=True, help=f"one of {', '.join(envs.TASKS)}")
-  p.add_argument("--run", dest="run_file", default=None, help="a results/runs/*.json file")
-  p.add_argument("--steps", type=positive_int, default=None, help="default: the episode length")
-  p.add_argument("--size", type=positive_int, default=320, help=f"pixels, at most {MAX_SIZE}")
-  p.add_argument("--seed", type=int, default=0)
-  p.add_argument("--png", action="store_true", help="write only the first frame, as a PNG")
-  p.add_argument("--out", default=None,
-                 help="default: results/videos/<task>[_<run-id>].gif, or .png with --png")
-  p.set_defaults(run=main)
-
-
-def main(args: argparse.Namespace) -> None:
-  spec = envs.parse_task(args.task)
-  policy = policy_from_run(Path(args.run_file), args.task) if args.run_file else None
-  steps = 1 if args.png else (args.steps or spec.episode_length)
-  if args.size > MAX_SIZE:
-    raise UsageError(f"--size {args.size} is larger than the scenes' offscreen framebuffer ({MAX_SIZE} pixels, "
-                     "<visual><global offwidth> in envs/arm.py); use at most that")
-  images = frames(args.task, policy, steps, args.size, args.seed)
-  suffix = ".png" if args.png else ".gif"
-  out = Path(args.out or default_root() / "videos" / f"{args.task}{'_' + Path(args.run_file).stem if args.run_file else ''}{suffix}")
+def write(out: Path, images: list, png: bool, control_dt: float) -> None:
+  """The frames as a GIF at the task's control rate (or the first as a PNG), written atomically."""
   buffer = io.BytesIO()
-  if args.png:
+  if png:
     imageio.imwrite(buffer, images[0], format="png")
   else:
-    imageio.mimwrite(buffer, images, format="gif", duration=spec.control_dt * 1000, loop=0)
+    imageio.mimwrite(buffer, images, format="gif", duration=control_dt * 1000, loop=0)
   results.write_text(out, buffer.getvalue())
-  print(f"wrote {out} ({len(images)} frame{'s' * (len(images) > 1)})")

@@ -93,7 +93,7 @@ def test_bad_config_files(config, message, capsys, tmp_path):
 def test_an_algorithms_own_hyperparameter_given_job_wide_names_its_variant(tmp_path):
   """--alpha (or a --config key of one algorithm's own Config) becomes that algorithm's
   override, so the run is named as the sweep's points are; at its default it changes nothing."""
-  from bench import train
+  from bench.cli import train
   from bench.__main__ import build_parser
   path = tmp_path / "config.json"
   path.write_text(json.dumps({"kl_coef": 0.02, "seeds": 2}))
@@ -115,7 +115,7 @@ def test_an_algorithms_own_hyperparameter_given_job_wide_names_its_variant(tmp_p
     ("mtac@n_step=5", ["--config", "n_step5.json"], ("mtac",)),              # the job's value already
 ])
 def test_each_experiment_has_one_algorithm_name(algo, extra, names, tmp_path, monkeypatch):
-  from bench import train
+  from bench.cli import train
   from bench.__main__ import build_parser
   monkeypatch.chdir(tmp_path)
   (tmp_path / "n_step5.json").write_text(json.dumps({"n_step": 5}))
@@ -128,7 +128,7 @@ def test_each_experiment_has_one_algorithm_name(algo, extra, names, tmp_path, mo
     (["--family", "insert", "--episodes", "40"], 40), (["--family", "grasp", "--config", "e.json"], 7),
 ])
 def test_episodes_default_to_the_tasks_study_budget(argv, episodes, tmp_path, monkeypatch):
-  from bench import train
+  from bench.cli import train
   from bench.__main__ import build_parser
   monkeypatch.chdir(tmp_path)
   (tmp_path / "e.json").write_text(json.dumps({"episodes": 7}))
@@ -185,7 +185,7 @@ def test_a_library_value_error_is_shown_whole_not_as_bad_input(monkeypatch, tmp_
 
 def test_run_refuses_to_start_over_a_cut_short_run_before_anything_runs(capsys, tmp_path, monkeypatch):
   """`bench run` without --resume would overwrite a family's checkpoint an hour in: refused first."""
-  from bench import train
+  from bench.run import train
   from bench.measure import speed
   cut_short = tmp_path / "checkpoints" / "x.npz"
   cut_short.parent.mkdir()

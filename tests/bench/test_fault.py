@@ -10,7 +10,7 @@ import numpy as np
 from algos.config import Config
 from algos.train import Trainer
 from bench import leaderboard, plots
-from bench.train import Job, train
+from bench.run.train import Job, train
 
 
 def test_forced_nan_in_one_seed(tmp_path, monkeypatch, capsys):

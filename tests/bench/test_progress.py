@@ -3,7 +3,7 @@
 import numpy as np
 
 from algos.config import Config
-from bench import train
+from bench.run import train
 
 
 def test_progress_in_a_log_file_is_plain_lines(capsys):

@@ -83,8 +83,9 @@ def test_checkpoint_dir_that_cannot_be_made_is_refused(tmp_path, capsys):
 # --- 3: damaged checkpoints: one line, the file, what to do; never unpickled --------------------
 def _checkpoint_of(tmp_path, capsys) -> Path:
   """Where TINY's checkpoint goes under tmp_path (the id is the job's)."""
-  from bench import train
-  job = train.job_from_args(build_parser().parse_args([*TINY, "--out", str(tmp_path / "runs")]))
+  from bench.cli import train as train_cli
+  from bench.run import train
+  job = train_cli.job_from_args(build_parser().parse_args([*TINY, "--out", str(tmp_path / "runs")]))
   return train.checkpoint_path(job, tmp_path / "runs")
 
 
@@ -126,9 +127,10 @@ def test_read_meta_raises_checkpoint_error_with_path_what_and_todo(tmp_path):
 
 # --- 4: --resume with other arguments than the checkpoint's -------------------------------------
 def test_resume_with_other_arguments_names_the_checkpoint_and_what_differs(tmp_path, capsys):
-  from bench import train
+  from bench.cli import train as train_cli
+  from bench.run import train
   args = build_parser().parse_args([*TINY, "--seeds", "3", "--algo", "a2c,mtac", "--out", str(tmp_path / "runs")])
-  job = train.job_from_args(args)
+  job = train_cli.job_from_args(args)
   other = train.checkpoint_path(job, tmp_path / "runs")
   meta = {"chunks_done": 1, "run_id": job.run_id, "job": train.job_description(job),
           "command": "python -m bench train --seeds 3 --algo a2c,mtac"}

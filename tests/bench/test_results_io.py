@@ -12,7 +12,7 @@ from bench import results
 
 
 def test_a_revised_task_changes_the_run_id_and_only_then():
-  from bench.train import Job
+  from bench.run.train import Job
   cfg = algos.Config(seeds=1, episodes=5)
   reacher, grasp = (Job(cfg, ("a2c",), tuple(f"{f}-{n}" for n in (2, 3, 4)), "mjx") for f in ("reacher", "grasp"))
   assert reacher.task_revisions == {"reacher-2": 2, "reacher-3": 2, "reacher-4": 2}
