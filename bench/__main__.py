@@ -37,7 +37,10 @@ def build_parser() -> argparse.ArgumentParser:
 
 def _raised_here(error: BaseException) -> bool:
   """Whether linkarm's own code (envs/, algos/, bench/) raised `error`, rather than a library
-  under it (JAX, NumPy, MuJoCo), whose ValueError is a bug to show whole, not bad input."""
+  under it (JAX, NumPy, MuJoCo), whose ValueError is a bug to show whole, not bad input. Still
+  needed: algos/ refuses bad combinations with a plain ValueError while a Trainer is built inside
+  a run (a shared network over tasks of two families, --share-world under the parallel protocol),
+  where bench cannot catch them apart from a library's."""
   tb = error.__traceback__
   while tb.tb_next is not None:
     tb = tb.tb_next

@@ -27,7 +27,10 @@ def add_parser(sub):
 
 
 def main(args: argparse.Namespace) -> None:
-  spec = envs.parse_task(args.task)
+  try:
+    spec = envs.parse_task(args.task)
+  except ValueError as e:   # an unknown task or link count says what is valid
+    raise UsageError(str(e)) from None
   policy = render.policy_from_run(Path(args.run_file), args.task) if args.run_file else None
   steps = 1 if args.png else (args.steps or spec.episode_length)
   if args.size > MAX_SIZE:

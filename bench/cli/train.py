@@ -159,7 +159,10 @@ def _job_tasks(args) -> tuple[str, ...]:
   if not tasks:
     raise UsageError(f"--tasks {args.tasks!r} names no task; valid tasks: {', '.join(envs.TASKS)}")
   for t in tasks:
-    envs.parse_task(t)   # an unknown task or link count says what is valid
+    try:
+      envs.parse_task(t)   # an unknown task or link count says what is valid
+    except ValueError as e:
+      raise UsageError(str(e)) from None
   refuse_repeats(tasks, "task")
   return tasks
 
