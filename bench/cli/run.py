@@ -28,6 +28,13 @@ def add_parser(sub):
   p.set_defaults(run=main)
 
 
+def study_algorithms(protocol: str) -> tuple[str, ...]:
+  """What `bench run` trains unless --algo says otherwise: the paper's four, and under the parallel
+  protocol the reference ppo; never an algorithm of a user's own file, whose addition would change
+  the study's run ids (and so its checkpoints and --resume)."""
+  return algos.PAPER_ALGOS + (algos.REFERENCE_ALGOS if protocol == "parallel" else ())
+
+
 def main(args: argparse.Namespace) -> None:
   if args.backend not in envs.BACKENDS:   # before any speed point
     raise UsageError(f"unknown backend {args.backend!r}; valid backends: {', '.join(envs.BACKENDS)}")
@@ -41,7 +48,7 @@ def main(args: argparse.Namespace) -> None:
               else f"{args.episodes or QUICK['episodes']} episodes")
     print(f"REDUCED SUITE (--quick, {protocol} protocol): {', '.join(families)}, {args.seeds or QUICK['seeds']} "
           f"seeds, {budget} per task; a smoke test of the whole pipeline, not the study's budgets.")
-  algo = args.algo or ",".join(algos.PAPER_ALGOS + (algos.REFERENCE_ALGOS if parallel else ()))
+  algo = args.algo or ",".join(study_algorithms(protocol))
   if args.alpha_sweep:
     try:
       alphas = [float(a) for a in args.alpha_sweep.split(",")]

@@ -209,7 +209,10 @@ def test_a_new_algorithm_brings_its_own_hyperparameters_in_its_own_class(monkeyp
   with pytest.raises(ValueError, match="normalise takes true or false, got '1'"):
     algos.parse_variant("clipped@normalise=1")
   # `bench run` keeps to the paper's four: a new algorithm must not change the study's run ids.
-  assert build_parser().parse_args(["run"]).algo == ",".join(algos.PAPER_ALGOS)
+  from bench.cli.run import study_algorithms
+  assert build_parser().parse_args(["run"]).algo is None   # the protocol's own list, below
+  assert study_algorithms("paper") == algos.PAPER_ALGOS and "clipped" not in study_algorithms("parallel")
+  assert study_algorithms("parallel") == algos.PAPER_ALGOS + ("ppo",)
   path = tmp_path / "config.json"
   path.write_text(json.dumps({"clip": 0.123456789}))
   job = train.job_from_args(build_parser().parse_args(["train", "--algo", "clipped,a2c", "--config", str(path)]))
