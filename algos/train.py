@@ -83,7 +83,7 @@ class Trainer:
   # these small batches costs its chain of kernels, whatever it holds. Implies one scan per episode
   # length. The same physics, to the bit without contacts on MuJoCo C; with contacts, to the
   # constraint solver's tolerance (one solve for all tasks' contacts), which a long run amplifies
-  # as any change of float order does: runs record it (bench/train.py). A non-finite state in one
+  # as any change of float order does: runs record it (bench/run/train.py). A non-finite state in one
   # task reaches its world's other tasks (envs/README.md; hence `_act`'s zero control). On an
   # H200 with warp (the four algorithms, 20 seeds) it took 0.072 against 0.165 s per Reacher
   # update and 0.184 against 0.400 per Grasp update (results/speed/nvidia-h200/train_warp.json).
@@ -190,7 +190,7 @@ class Trainer:
   def _alive(self, training):
     """[A * E]: 1 for the worlds of an algorithm still training. A frozen one's worlds start their
     episode as ended, so they get zero control (`_act`) and no steps in the batch: its results stop
-    at the failure (bench/train.py), and stepping on a policy that went non-finite costs every
+    at the failure (bench/run/train.py), and stepping on a policy that went non-finite costs every
     seed: a NaN world never meets the solver's tolerance, and a vmapped solver loop runs until its
     slowest lane stops. (A2C on reacher-2, mjx, 2 seeds, 30 updates on 2 CPU cores: 104 s with one
     seed's parameters NaN against 2.6 s with none, before this; 4.9 to 6.7 s after.)"""
