@@ -116,9 +116,10 @@ def test_physics_gone_non_finite_after_an_episode_ends_reaches_no_gradient():
     o, u = spec.observation_size, spec.action_size
     k1, k2, k3, key = jax.random.split(key, 4)
     poison = lambda x: jnp.where(after.reshape(T, A * E, *([1] * (x.ndim - 2))), jnp.nan, x)
-    traj = (poison(jax.random.normal(k1, (T, A * E, o))), poison(jax.random.normal(k2, (T, A * E, u))),
-            poison(jax.random.normal(k3, (T, A * E))), jnp.zeros((T, A * E)).at[2].set(1.0), valid,
-            jnp.zeros((T, A * E)), jnp.zeros((T, A * E)))
+    zeros = jnp.zeros((T, A * E))
+    traj = {"obs": poison(jax.random.normal(k1, (T, A * E, o))), "actions": poison(jax.random.normal(k2, (T, A * E, u))),
+            "rewards": poison(jax.random.normal(k3, (T, A * E))), "terminated": zeros.at[2].set(1.0),
+            "truncated": zeros, "valid": valid, "success": zeros, "nonfinite": zeros}
     per_task.append(trainer._batches(traj, jnp.full((A * E, o), jnp.nan)))
   for a, algo in enumerate(trainer.algos):
     params = algo.init(jax.random.key(a))
@@ -160,9 +161,9 @@ def test_a_success_terminates_a_time_limit_does_not_and_steps_after_the_end_are_
   # World 0 succeeds, world 1 runs out of time, world 2 goes on.
   after = state([1.0, 1.0, 0.0], [0.0, 1.0, 0.0], [1.0, 0.0, 0.0])
   (carried, alive), out = trainer._record((before, jnp.ones(3)), jnp.zeros((3, 2)), after)
-  obs, _, reward, terminated, valid, success, _ = out
-  np.testing.assert_array_equal(obs, before.obs)           # s_t, the state the action was taken in
-  assert terminated.tolist() == [1.0, 0.0, 0.0]
-  assert valid.tolist() == [1.0, 1.0, 1.0] and alive.tolist() == [0.0, 0.0, 1.0]
+  np.testing.assert_array_equal(out["obs"], before.obs)    # s_t, the state the action was taken in
+  assert out["terminated"].tolist() == [1.0, 0.0, 0.0]
+  assert out["truncated"].tolist() == [0.0, 1.0, 0.0]      # the time limit: bootstrapped through
+  assert out["valid"].tolist() == [1.0, 1.0, 1.0] and alive.tolist() == [0.0, 0.0, 1.0]
   _, out = trainer._record((carried, alive), jnp.zeros((3, 2)), state([0.0] * 3, [0.0] * 3, [0.0] * 3))
-  assert out[4].tolist() == [0.0, 0.0, 1.0]                # after its end a world's steps are masked
+  assert out["valid"].tolist() == [0.0, 0.0, 1.0]          # after its end a world's steps are masked
