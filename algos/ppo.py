@@ -88,10 +88,7 @@ class PPO(Algorithm):
   def value(self, params, i, obs):
     return self.critic_net().apply(params["tasks"][i]["critic"], self.normalize(params, i, obs))
 
-  # --- the update ----------------------------------------------------------------------------
-  def optimizer(self):
-    return optax.adam(self.config.learning_rate)
-
+  # --- the update (the base class's Adam at the config's learning rate) ---------------------------
   def samples(self, params, i, batch: Batch) -> dict:
     """Task i's transitions flattened to [T * E]: what the epochs draw minibatches from, with the
     behaviour policy's log-probabilities and GAE advantages under the parameters that acted."""
