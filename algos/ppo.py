@@ -93,11 +93,10 @@ class PPO(Algorithm):
     """Task i's transitions flattened to [T * E]: what the epochs draw minibatches from, with the
     behaviour policy's log-probabilities and GAE advantages under the parameters that acted."""
     c = self.config
-    values = self.value(params, i, batch.obs)
-    next_values = jnp.where(batch.truncated > 0, self.value(params, i, batch.end_obs), values[1:])
+    values, next_values = self.values(params["tasks"][i]["critic"], batch, lambda obs: self.normalize(params, i, obs))
     adv, target = jax.vmap(
         lambda r, v, nv, d, t: core.gae(r, v, nv, d, t, c.gamma, c.gae_lambda), in_axes=1, out_axes=1)(
-        batch.rewards, values[:-1], next_values, batch.terminated, batch.truncated)
+        batch.rewards, values, next_values, batch.terminated, batch.truncated)
     logp = nets.log_prob(*self.policy(params, i, batch.obs[:-1]), batch.actions)
     flat = lambda x: x.reshape((-1,) + x.shape[2:])
     return {"obs": flat(batch.obs[:-1]), "actions": flat(batch.actions), "logp": flat(logp),
