@@ -7,6 +7,9 @@ import re
 import sys
 from collections import defaultdict
 
+import numpy as np
+
+import algos
 import envs
 from bench.report import claims as claims_lib
 from bench.report import labels, speed_tables, stats, views
@@ -346,8 +349,6 @@ def flattening_rows(runs) -> list[tuple]:
   success, the rise of its seed-mean success over the last 10% of the run against the 10% before).
   The best of the paper's algorithms: the budget is there for their comparison (the reference's own
   curve is the learnability table's)."""
-  import numpy as np
-  import algos
   best = {}
   for run in views.full(runs):
     if run.protocol.kind != "parallel" or not run.at_defaults or run.algo not in algos.PAPER_ALGOS:
