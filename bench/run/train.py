@@ -11,6 +11,7 @@ from __future__ import annotations
 import dataclasses
 import hashlib
 import json
+import logging
 import signal
 import sys
 import time
@@ -292,12 +293,24 @@ class _Signals:
       self._previous = {s: signal.signal(s, self._handler) for s in (signal.SIGINT, signal.SIGTERM)}
     except ValueError:   # not the main thread
       self._previous = {}
+    # A signal that lands inside a host callback (the MuJoCo C backend steps in one) has JAX log
+    # the KeyboardInterrupt with its traceback before re-raising it: that is the interrupt on its
+    # way out, not a failure, and the run ends in its one line.
+    _CALLBACK_LOG.addFilter(_not_an_interrupt)
     return self
 
   def __exit__(self, *exc):
     for s, previous in self._previous.items():
       signal.signal(s, previous)
+    _CALLBACK_LOG.removeFilter(_not_an_interrupt)
     return False
+
+
+_CALLBACK_LOG = logging.getLogger("jax._src.callback")
+
+
+def _not_an_interrupt(record: logging.LogRecord) -> bool:
+  return not (record.exc_info and isinstance(record.exc_info[1], KeyboardInterrupt))
 
 
 def _interrupted(signum: int, job: Job, ckpt: Path, done: int, total: int) -> RunInterrupted:

@@ -246,6 +246,25 @@ def test_an_interrupt_prints_one_line_with_the_update_checkpoint_and_resume_comm
   checkpoint.read_meta(ckpt)   # whole
 
 
+def test_an_interrupt_inside_a_host_callback_logs_no_traceback(caplog):
+  """The MuJoCo C backend steps inside jax.pure_callback, where JAX logs any exception with its
+  traceback before re-raising it; a signal landing there must still end the run in one line."""
+  import jax
+  import numpy as np
+  from bench.run.train import _Signals
+
+  def interrupted(x):
+    os.kill(os.getpid(), signal.SIGINT)
+    return np.asarray(x)
+
+  shape = jax.ShapeDtypeStruct((), np.float32)
+  # out of compiled code the interrupt arrives as a JaxRuntimeError (the run reads `received`)
+  with _Signals() as signals, pytest.raises((KeyboardInterrupt, jax.errors.JaxRuntimeError)), caplog.at_level("ERROR"):
+    jax.block_until_ready(jax.jit(lambda x: jax.pure_callback(interrupted, shape, x))(np.float32(1)))
+  assert signals.received == signal.SIGINT
+  assert not [r for r in caplog.records if r.exc_info], caplog.text
+
+
 def test_a_closed_stdout_does_not_undo_a_finished_run(tmp_path):
   out = tmp_path / "runs"
   proc = _spawn(out)
