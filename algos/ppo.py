@@ -31,6 +31,12 @@ class PPOConfig(Config):
   value_coef: float = setting(0.5, "[0, inf)")
   max_grad_norm: float = setting(0.5, "(0, inf)")   # per task's gradient
   normalize_observations: bool = True
+  # The entropy bonus (Brax's name for it), PPO's own rather than the common entropy_coef that the
+  # paper's algorithms read (0: the paper states none). Without it the gripper's exploration dies on
+  # Grasp: the approach rewards an open finger, the policy's std shrinks, and closing is never
+  # tried where it would pay (ppo on grasp-2, 2 CPU seeds: 0 success to 1e6 env steps at 0, 0.72 by
+  # 1.7e6 at 0.01; results/NOTES.md). Runs before it ran at 0.
+  entropy_cost: float = setting(0.01, "[0, inf)", before=0.0)
 
 
 def _masked_moments(x, mask):
@@ -46,8 +52,8 @@ class PPO(Algorithm):
   Config = PPOConfig
   shares_across_tasks = False
   # GAE replaces the n-step window, and PPO normalises advantages per minibatch always: neither
-  # n_step nor normalize_advantages is among its settings.
-  common_settings = ("gamma", "init_log_std", "entropy_coef", "learning_rate", "reward_scaling")
+  # n_step nor normalize_advantages is among its settings; its entropy bonus is its own (entropy_cost).
+  common_settings = ("gamma", "init_log_std", "learning_rate", "reward_scaling")
 
   def init(self, key):
     keys = jax.random.split(key, len(self.tasks))
@@ -109,7 +115,7 @@ class PPO(Algorithm):
     adv = core.normalized(mb["adv"], mb["valid"])
     surrogate = jnp.minimum(ratio * adv, jnp.clip(ratio, 1 - c.clip_epsilon, 1 + c.clip_epsilon) * adv)
     ent = nets.entropy(log_std)
-    policy = -core.masked_mean(surrogate + c.entropy_coef * ent, mb["valid"])
+    policy = -core.masked_mean(surrogate + c.entropy_cost * ent, mb["valid"])
     value = core.masked_mean((self.value(params, i, mb["obs"]) - mb["target"]) ** 2, mb["valid"])
     return policy + c.value_coef * value, (value, core.masked_mean(ent, mb["valid"]))
 

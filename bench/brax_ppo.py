@@ -4,7 +4,8 @@ linkarm's reference learner is PPO as the field runs it (issue #47).
 
 Both learners get the same settings where both have them: 40-40 ReLU networks, Adam at 1e-3, 4
 epochs of 4 minibatches over each batch of `--num-envs` envs x 16 steps, clip 0.2, GAE lambda 0.95,
-gamma 0.99, gradient norm 0.5, no entropy bonus, observations normalised, no reward scaling.
+gamma 0.99, gradient norm 0.5, ppo's entropy bonus (its entropy_cost, 0.01), observations
+normalised, no reward scaling.
 What stays Brax's own: at a time limit it drops the cut step's TD error (its `truncation` mask;
 its `bootstrap_on_timeout` wants a `time_out` entry that its own EpisodeWrapper does not set),
 where linkarm bootstraps from the successor's value; its tanh-squashed Gaussian with a
@@ -33,6 +34,7 @@ import jax.numpy as jnp
 import numpy as np
 
 import envs
+from algos.ppo import PPOConfig
 from bench import results
 
 
@@ -60,7 +62,7 @@ def brax_ppo(task: str, backend: str, seed: int, env_steps: int, num_envs: int, 
   started = time.perf_counter()
   _, _, metrics = ppo.train(
       environment=env, num_timesteps=env_steps, episode_length=spec.episode_length, num_envs=num_envs,
-      learning_rate=1e-3, entropy_cost=0.0, discounting=0.99, unroll_length=unroll,
+      learning_rate=1e-3, entropy_cost=PPOConfig().entropy_cost, discounting=0.99, unroll_length=unroll,
       batch_size=num_envs // minibatches, num_minibatches=minibatches, num_updates_per_batch=4,
       normalize_observations=True, reward_scaling=1.0, clipping_epsilon=0.2, gae_lambda=0.95,
       max_grad_norm=0.5, network_factory=network, seed=seed, num_evals=2,
@@ -71,14 +73,14 @@ def brax_ppo(task: str, backend: str, seed: int, env_steps: int, num_envs: int, 
 
 def linkarm_ppo(task: str, backend: str, seeds: int, env_steps: int, num_envs: int, out: Path,
                 unroll: int = 16) -> dict:
-  """linkarm's `ppo` at the settings above (its defaults are these: bench.run.train's Job), all
+  """linkarm's `ppo` at the settings above (its defaults, entropy_cost included), all
   seeds in one program; its run file goes to `out`, beside the study's. Final success per seed:
   the mean over the last 10% of the curve (bench/report/stats.final), as the leaderboard reads it."""
   from algos.config import Config
   from bench.report import stats
   from bench.run import train
   config = Config(seeds=seeds, protocol="parallel", num_envs=num_envs, unroll_length=unroll, env_steps=env_steps,
-                  learning_rate=1e-3, entropy_coef=0.0, gamma=0.99, reward_scaling=1.0)
+                  learning_rate=1e-3, gamma=0.99, reward_scaling=1.0)
   started = time.perf_counter()
   [path] = train.train(train.Job(config, ("ppo",), (task,), backend), out_dir=out)
   curve = np.asarray(results.load_json(path, "run")["curves"][task]["success"], float)

@@ -11,6 +11,7 @@ import numpy as np
 
 import algos
 import envs
+from algos.config import added_settings
 from bench.report import claims as claims_lib
 from bench.report import labels, speed_tables, stats, views
 from bench.report.labels import format_ci
@@ -70,10 +71,11 @@ def results_readme(res: Results) -> str:
               "([provenance](details/provenance.md) names each and why).", ""]
   lines += claims_grid(runs)
   learn = learnability_rows(runs)
-  if learn:
-    met = [f"{s.task} ({s.run.backend_label})" for s in learn if meets_bar(s)]
-    lines += [f"Learnability ([details](details/learnability.md)): `{LEARNABILITY_ALGO}` alone meets the bar (final success "
-              f">= {BAR_MEAN:.2f}, CI >= {BAR_LO:.2f}) on {len(met)} of {len(learn)} task(s)" + (f": {', '.join(met)}" if met else "") + ".", ""]
+  for label in dict.fromkeys(s.run.label for s in learn):   # the reference at its defaults first
+    rows = [s for s in learn if s.run.label == label]
+    met = [f"{s.task} ({s.run.backend_label})" for s in rows if meets_bar(s)]
+    lines += [f"Learnability ([details](details/learnability.md)): `{label}` alone meets the bar (final success "
+              f">= {BAR_MEAN:.2f}, CI >= {BAR_LO:.2f}) on {len(met)} of {len(rows)} task(s)" + (f": {', '.join(met)}" if met else "") + ".", ""]
   study = defaultdict(list)
   for t in views.study_times(runs):
     study[t.backend].append(f"the study ({t.kind} protocol) {t.wall_s:.0f} s of training")
@@ -324,14 +326,20 @@ BAR_MEAN, BAR_LO, BAR_STEPS, BAR_SEEDS = 0.90, 0.80, 5e7, 5
 
 
 def learnability_rows(runs) -> list:
-  """Per task and backend: the single-task reference's (LEARNABILITY_ALGO) Scores under the parallel
-  protocol, from its most faithful full run at its defaults."""
+  """Per task, backend and learner: the single-task reference's (LEARNABILITY_ALGO) Scores under the
+  parallel protocol, from its most faithful full run at its defaults, and from the reference as it
+  was before a setting was added to it (labelled so: ppo before its entropy_cost), at its defaults
+  first."""
+  def reference(r):
+    added = set(added_settings(algos.ALGOS[r.algo].Config)) if r.algo in algos.ALGOS else set()
+    return r.at_defaults or (r.whole_family and set(r.settings_off_default) <= added)
   best = {}
-  for run in sorted((r for r in views.full(runs) if r.algo == LEARNABILITY_ALGO and r.at_defaults
-                     and r.protocol.kind == "parallel"), key=lambda r: (r.protocol.faithfulness(), r.run_id)):
+  for run in sorted((r for r in views.full(runs) if r.algo == LEARNABILITY_ALGO and r.protocol.kind == "parallel"
+                     and reference(r)), key=lambda r: (r.protocol.faithfulness(), r.run_id)):
     for task in run.tasks:
-      best.setdefault((task, run.backend_label), scores(run, task))
-  return [best[k] for k in sorted(best, key=lambda k: (envs.TASKS.index(k[0]) if k[0] in envs.TASKS else 99, k))]
+      best.setdefault((task, run.backend_label, run.label), scores(run, task))
+  order = lambda k: (envs.TASKS.index(k[0]) if k[0] in envs.TASKS else 99, k[1], k[2] != LEARNABILITY_ALGO, k[2])
+  return [best[k] for k in sorted(best, key=order)]
 
 
 def meets_bar(s) -> bool:
@@ -374,9 +382,9 @@ def learnability(res: Results) -> str:
            "`env_steps_at`) from which its smoothed seed-mean success stays at 50% and at 90% ('-': it ends below), "
            f"and its final success. The bar: final success >= {BAR_MEAN:.2f} with the CI's lower end >= {BAR_LO:.2f}, "
            f"a budget of at most {BAR_STEPS:.0e} env steps per task, at least {BAR_SEEDS} seeds.", ""]
-  lines += _table(["task", "backend", "protocol", "env steps to 50%", "to 90%", "final success [95% CI]", "seeds",
+  lines += _table(["task", "backend", "learner", "protocol", "env steps to 50%", "to 90%", "final success [95% CI]", "seeds",
                    "card", "bar met"],
-                  [[s.task, s.run.backend_label, s.run.protocol.describe(), fmt(s.reached(0.5, "steps")),
+                  [[s.task, s.run.backend_label, s.run.label, s.run.protocol.describe(), fmt(s.reached(0.5, "steps")),
                     fmt(s.reached(0.9, "steps")), format_ci(s.mean(), s.ci()), s.seeds, s.run.cards_label,
                     "yes" if meets_bar(s) else "no"] for s in rows]) if rows else ["Not measured yet.", ""]
   flat = flattening_rows(res.runs)

@@ -22,7 +22,9 @@ from typing import Mapping
 
 import numpy as np
 
+import algos
 import envs
+from algos.config import added_settings
 from bench.report import labels, stats
 from bench.report.errors import Unscorable
 from bench.report.protocol import Protocol
@@ -104,8 +106,12 @@ class Run:
   def from_doc(cls, doc: dict, file: str = "") -> "Run":
     """Every legacy default in one place: files from before task revisions (revision 1), before
     one-world runs (separate worlds), before protocols ("paper"), before code and cards were
-    recorded (None; the run's one device)."""
+    recorded (None; the run's one device), before a setting of its algorithm existed (the value it
+    ran at: algos.config.added_settings)."""
     config = dict(doc.get("config", {}))
+    algo = algos.ALGOS.get(doc["algo"])
+    # A setting added after the run was made: the file lacks it, and the run ran at its old value.
+    config = {**(added_settings(algo.Config) if algo else {}), **config}
     family = doc.get("family")
     tasks = tuple(doc["tasks"])
     kind = config.get("protocol", "paper")

@@ -23,7 +23,7 @@ from tqdm import tqdm
 
 import algos
 import envs
-from algos.config import Config
+from algos.config import Config, added_settings
 from algos.train import Trainer
 from bench.run import checkpoint, results
 from bench.errors import CheckpointError, RunInterrupted, UsageError
@@ -52,6 +52,19 @@ class Job:
     return {t: envs.parse_task(t).revision for t in self.tasks}
 
   @property
+  def added_settings(self) -> dict:
+    """Per algorithm, its values of the settings added after runs were made (algos.config.
+    added_settings: ppo's entropy_cost): hashed into the run id, so that a run made before such a
+    setting existed neither resumes nor counts as finished; a job without any keeps its old id."""
+    out = {}
+    for spec in self.algos:
+      config = algos.variant_config(spec, self.config)
+      added = {k: getattr(config, k) for k in added_settings(type(config))}
+      if added:
+        out[spec] = added
+    return out
+
+  @property
   def run_id(self) -> str:
     """Stable for the same job: family-or-tasks, backend, size and a hash of the common config,
     of the algorithms trained together with their overrides (one program, one checkpoint; before
@@ -61,13 +74,15 @@ class Job:
     the per-algorithm configs hashed every algorithm's hyperparameters with the common ones, so
     their ids differ from a re-run's: such a re-run starts afresh rather than resuming them. A run
     in one shared world (share_world) hashes that too: its contact physics differs at the solver's
-    tolerance, so it neither resumes nor completes a run of separate worlds."""
+    tolerance, so it neither resumes nor completes a run of separate worlds. So are the settings
+    added since runs were made (`added_settings`)."""
     families = {t.rsplit("-", 1)[0] for t in self.tasks}
     what = families.pop() if len(families) == 1 and len(self.tasks) == 3 else "+".join(self.tasks)
     revised = {t: r for t, r in self.task_revisions.items() if r != 1}
     digest = hashlib.sha1(json.dumps([self.config.to_dict(), self.tasks, self.seed, self.algos]
                                      + ([revised] if revised else [])
-                                     + (["share_world"] if self.share_world else []),
+                                     + (["share_world"] if self.share_world else [])
+                                     + ([self.added_settings] if self.added_settings else []),
                                      sort_keys=True).encode()).hexdigest()[:8]
     return f"{what}_{self.backend}_{'quick' if self.reduced else 'full'}_{digest}"
 

@@ -344,6 +344,18 @@ def test_distral_2col_trains_pi0_through_the_composed_policy_and_the_distillatio
   jax.tree.map(lambda g, e: np.testing.assert_allclose(g, e, rtol=2e-4, atol=1e-7), grad, expected)
 
 
+def entropy_term(algo, params, batches, coef) -> float:
+  """-coef * each task's policy entropy averaged over its valid steps, summed over the tasks, by
+  hand: H of a diagonal Gaussian = sum(log_std + 0.5 log(2 pi e))."""
+  total = 0.0
+  for i, batch in enumerate(batches):
+    _, log_std = algo.policy(params, i, batch.obs[:-1])
+    h = np.sum(np.asarray(log_std, np.float64) + 0.5 * np.log(2 * np.pi * np.e), -1)
+    valid = np.asarray(batch.valid)
+    total -= coef * (h * valid).sum() / valid.sum()
+  return total
+
+
 def test_the_entropy_bonus_adds_minus_its_coefficient_times_the_mean_entropy_per_task():
   """Config.entropy_coef (0 in the paper): each task's loss gains -c * H(pi_i) averaged over its
   valid steps, H of a diagonal Gaussian = sum(log_std + 0.5 log(2 pi e))."""
@@ -352,13 +364,35 @@ def test_the_entropy_bonus_adds_minus_its_coefficient_times_the_mean_entropy_per
   plain, bonus = algos.make("a2c", Config(), TASKS), algos.make("a2c", Config(entropy_coef=0.3), TASKS)
   params = plain.init(jax.random.key(0))
   params["tasks"] = tuple({**p, "actor": jax.tree.map(lambda x: x + 0.1, p["actor"])} for p in params["tasks"])
-  expected = 0.0
-  for i, batch in enumerate(batches):
-    _, log_std = plain.policy(params, i, batch.obs[:-1])
-    h = np.sum(np.asarray(log_std, np.float64) + 0.5 * np.log(2 * np.pi * np.e), -1)
-    valid = np.asarray(batch.valid)
-    expected -= 0.3 * (h * valid).sum() / valid.sum()
-  np.testing.assert_allclose(bonus.loss(params, batches)[0] - plain.loss(params, batches)[0], expected, rtol=1e-4)
+  np.testing.assert_allclose(bonus.loss(params, batches)[0] - plain.loss(params, batches)[0],
+                             entropy_term(plain, params, batches, 0.3), rtol=1e-4)
+
+
+def test_ppo_has_its_own_entropy_bonus_and_ignores_the_common_one():
+  """ppo's entropy_cost (0.01; Brax's name): each task's loss gains -c * its mean entropy; the
+  common entropy_coef, which the paper's algorithms read, leaves ppo's loss as it is."""
+  batches = tuple(fake_batch(t, jax.random.key(i + 1)) for i, t in enumerate(TASKS))
+  ppo, plain = algos.make("ppo", Config(), TASKS), algos.make("ppo@entropy_cost=0", Config(), TASKS)
+  assert ppo.config.entropy_cost == 0.01 and plain.config.entropy_cost == 0.0
+  params = ppo.init(jax.random.key(0))
+  np.testing.assert_allclose(ppo.loss(params, batches)[0] - plain.loss(params, batches)[0],
+                             entropy_term(ppo, params, batches, 0.01), rtol=1e-4)
+  common = algos.make("ppo", Config(entropy_coef=0.3), TASKS)
+  np.testing.assert_allclose(common.loss(params, batches)[0], ppo.loss(params, batches)[0], rtol=1e-6)
+
+
+def test_a_setting_added_since_runs_were_made_changes_only_the_ids_of_jobs_that_train_it():
+  """ppo's entropy_cost (added 2026-12-23): a study program with ppo gets a new run id, so the
+  results and checkpoints of the ppo that ran without it neither resume nor count as finished;
+  a program of the paper's four keeps its id (the ids below are those before the setting)."""
+  from bench.run.train import Job
+  tasks = ("reacher-2", "reacher-3", "reacher-4")
+  parallel = Config(seeds=20, protocol="parallel", num_envs=64)
+  assert Job(parallel, algos.PAPER_ALGOS, tasks, "warp").run_id == "reacher_warp_full_adf0adbe"
+  assert Job(Config(seeds=2, episodes=24, chunk=2), ("a2c",), ("reacher-2",), "mujoco").run_id == "reacher-2_mujoco_full_992777dc"
+  with_ppo = Job(parallel, algos.PAPER_ALGOS + ("ppo",), tasks, "warp")
+  assert with_ppo.added_settings == {"ppo": {"entropy_cost": 0.01}}
+  assert with_ppo.run_id != "reacher_warp_full_90be200e"
 
 
 def test_distral_2col_starts_at_the_common_initial_std():

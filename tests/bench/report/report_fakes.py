@@ -4,7 +4,9 @@ import zlib
 
 import numpy as np
 
+import algos
 import envs
+from algos.config import added_settings
 from bench import results
 
 
@@ -17,8 +19,12 @@ def fake_run(algo, seeds=6, points=20, reduced=False, level=0.5, backend="mjx", 
       "success": np.clip(rng.normal(level, 0.1, (seeds, points)), 0, 1).round(4).tolist(),
       "return": rng.normal(ret, 3, (seeds, points)).round(3).tolist(), "env_steps": 1.0}
       for n in (2, 3, 4)}
+  # As a run of today's code records them: the settings added since older files (ppo's entropy_cost)
+  # at their defaults, which a file without them did not run at (Run.from_doc).
+  cls = algos.ALGOS.get(algo)
+  added = {k: getattr(cls.Config(), k) for k in added_settings(cls.Config)} if cls else {}
   return {"run_id": run_id or f"{algo}_x", "algo": algo, "tasks": list(curves), "family": family,
-          "backend": backend, "reduced": reduced, "seed": 0, "config": config or {}, "updates": points,
+          "backend": backend, "reduced": reduced, "seed": 0, "config": {**added, **(config or {})}, "updates": points,
           "episodes_per_task": 5 * points, "curves": curves, "nonfinite": [],
           "task_revisions": {t: envs.parse_task(t).revision for t in curves},
           "timing": {}, "device": "cpu-2cores", "versions": {"jax": "0", "mujoco": "0"},

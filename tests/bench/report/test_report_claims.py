@@ -143,6 +143,23 @@ def test_learnability_reads_env_steps_to_each_level_for_the_single_task_referenc
   assert markdown.learnability_rows([paper_ppo]) == []
 
 
+def test_learnability_keeps_the_reference_from_before_a_setting_apart_and_after_it():
+  """A ppo run from before its entropy_cost (the file lacks it) is its own learner, named so,
+  listed after today's ppo; a ppo run off its defaults otherwise (another learning rate) is none."""
+  from bench.report import markdown
+  parallel = {"protocol": "parallel", "num_envs": 8, "env_steps": 2000}
+  old = fake_run("ppo", seeds=6, config=parallel, run_id="old", level=0.2)
+  del old["config"]["entropy_cost"]
+  new = fake_run("ppo", seeds=6, config=parallel, run_id="new", level=0.9)
+  other = fake_run("ppo", seeds=6, config={**parallel, "learning_rate": 0.1}, run_id="lr")
+  rows = markdown.learnability_rows([Run.from_doc(d) for d in (old, new, other)])
+  assert [(r.task, r.run.label) for r in rows[:2]] == [("reacher-2", "ppo"), ("reacher-2", "ppo (entropy_cost 0)")]
+  assert len(rows) == 6
+  from bench.report.load import Results
+  readme = markdown.results_readme(Results(Path("x"), tuple(Run.from_doc(d) for d in (old, new)), (), (), ()))
+  assert readme.index("`ppo` alone meets") < readme.index("`ppo (entropy_cost 0)` alone meets")
+
+
 def test_the_study_time_sums_each_familys_program():
   runs = []
   for family, wall in (("reacher", 100.0), ("insert", 300.0)):

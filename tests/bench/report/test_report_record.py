@@ -103,3 +103,14 @@ def test_nulls_where_no_episode_ended_yet_are_no_non_finite_seed():
   s = Scores.of(Run.from_doc(doc), "reacher-2")
   assert s.nonfinite == 0 and s.success[0, :3].tolist() == [0.0, 0.0, 1.0] and s.auc[0] == pytest.approx(0.8, abs=0.06)
   assert s.ret[0, 0] == -5.0
+
+
+def test_a_run_from_before_a_setting_existed_reads_at_the_value_it_ran_with():
+  """ppo's entropy_cost came after ppo runs were made: a file without it ran at 0, so it is
+  "ppo (entropy_cost 0)", not ppo at its defaults; a file of today's ppo is ppo."""
+  old = fake_run("ppo", config={"protocol": "parallel"})
+  del old["config"]["entropy_cost"]
+  run = Run.from_doc(old)
+  assert run.config["entropy_cost"] == 0.0 and run.label == "ppo (entropy_cost 0)" and not run.at_defaults
+  now = Run.from_doc(fake_run("ppo", config={"protocol": "parallel"}))
+  assert now.config["entropy_cost"] == 0.01 and now.label == "ppo" and now.at_defaults
