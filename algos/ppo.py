@@ -35,7 +35,8 @@ class PPOConfig(Config):
   # paper's algorithms read (0: the paper states none). Without it the gripper's exploration dies on
   # Grasp: the approach rewards an open finger, the policy's std shrinks, and closing is never
   # tried where it would pay (ppo on grasp-2, 2 CPU seeds: 0 success to 1e6 env steps at 0, 0.72 by
-  # 1.7e6 at 0.01; results/NOTES.md). Runs before it ran at 0.
+  # 1.7e6 at 0.01; insert-2 1.00 / 1.00 against 1.00 / 0.15 at 6e5; results/NOTES.md). Runs before
+  # it ran at 0.
   entropy_cost: float = setting(0.01, "[0, inf)", before=0.0)
 
 
