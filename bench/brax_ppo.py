@@ -74,17 +74,18 @@ def brax_ppo(task: str, backend: str, seed: int, env_steps: int, num_envs: int, 
 def linkarm_ppo(task: str, backend: str, seeds: int, env_steps: int, num_envs: int, out: Path,
                 unroll: int = 16) -> dict:
   """linkarm's `ppo` at the settings above (its defaults, entropy_cost included), all
-  seeds in one program; its run file goes to `out`, beside the study's. Final success per seed:
-  the mean over the last 10% of the curve (bench/report/stats.final), as the leaderboard reads it."""
+  seeds in one program; its run file goes to `out`, beside the study's. Final success per seed as
+  the leaderboard reads it (bench/report/record.Scores: the last 10% of the curve, an update in which
+  no episode ended holding the level before it)."""
   from algos.config import Config
-  from bench.report import stats
+  from bench.report.record import Run, Scores
   from bench.run import train
   config = Config(seeds=seeds, protocol="parallel", num_envs=num_envs, unroll_length=unroll, env_steps=env_steps,
                   learning_rate=1e-3, gamma=0.99, reward_scaling=1.0)
   started = time.perf_counter()
   [path] = train.train(train.Job(config, ("ppo",), (task,), backend), out_dir=out)
-  curve = np.asarray(results.load_json(path, "run")["curves"][task]["success"], float)
-  return {"run": str(path), "seeds": stats.final(curve).tolist(), "wall_s": round(time.perf_counter() - started, 1)}
+  final = Scores.of(Run.from_doc(results.load_json(path, "run"), path.name), task).final_success
+  return {"run": str(path), "seeds": final.tolist(), "wall_s": round(time.perf_counter() - started, 1)}
 
 
 def main(argv=None) -> None:

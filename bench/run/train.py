@@ -79,10 +79,11 @@ class Job:
     families = {t.rsplit("-", 1)[0] for t in self.tasks}
     what = families.pop() if len(families) == 1 and len(self.tasks) == 3 else "+".join(self.tasks)
     revised = {t: r for t, r in self.task_revisions.items() if r != 1}
+    added = self.added_settings
     digest = hashlib.sha1(json.dumps([self.config.to_dict(), self.tasks, self.seed, self.algos]
                                      + ([revised] if revised else [])
                                      + (["share_world"] if self.share_world else [])
-                                     + ([self.added_settings] if self.added_settings else []),
+                                     + ([added] if added else []),
                                      sort_keys=True).encode()).hexdigest()[:8]
     return f"{what}_{self.backend}_{'quick' if self.reduced else 'full'}_{digest}"
 
