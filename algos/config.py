@@ -25,8 +25,9 @@ _NEVER = object()
 def setting(default, interval: str | None = None, choices: tuple | None = None, before=_NEVER):
   """A config field with its valid values declared beside it: `interval` in the usual notation,
   "[lo, hi]" with "(" or ")" for an open end and inf for none (checked for numbers and for each
-  number of a tuple), or `choices`, the values it may take. `before`, for a field added after runs
-  were made: the value those runs, whose files lack the field, ran with (`added_settings`)."""
+  number of a tuple), or `choices`, the values it may take. `before`, for a field added, or whose
+  default changed, after runs were made: the value those runs ran with (`added_settings`; a file
+  without the field is read at it)."""
   meta = {}
   if interval is not None:
     meta["interval"] = _parse_interval(interval)
@@ -38,8 +39,8 @@ def setting(default, interval: str | None = None, choices: tuple | None = None, 
 
 
 def added_settings(cls) -> dict:
-  """{field: value before it existed} of a Config class's fields added after runs were made: a
-  results file without the field is read at that value (bench/report/record.py), and a job's run
+  """{field: value before} of a Config class's fields added, or given a new default, after runs
+  were made: a results file without the field is read at that value (bench/report/record.py), and a job's run
   id hashes the field (bench/run/train.py), so that a run made before it neither resumes nor
   counts as finished."""
   return {f.name: f.metadata["before"] for f in dataclasses.fields(cls) if "before" in f.metadata}

@@ -27,7 +27,12 @@ class PPOConfig(Config):
   clip_epsilon: float = setting(0.2, "(0, inf)")
   gae_lambda: float = setting(0.95, "[0, 1]")
   epochs: int = setting(4, "[1, inf]")           # passes over each update's batch
-  minibatches: int = setting(4, "[1, inf]")      # per epoch, per task
+  # Per epoch, per task. Under the parallel protocol an update's wall time is the latency of its
+  # unroll_length sequential control steps, and learning follows the number of updates, not the
+  # data: 16 minibatches (64 SGD steps per update) learned grasp-2 in a quarter of the updates
+  # that 4 did not (2 CPU seeds, 128 envs: 0.69 success at 245 updates against 0 at 980;
+  # results/NOTES.md). Brax's PPO defaults to 32. Runs before it ran at 4.
+  minibatches: int = setting(16, "[1, inf]", before=4)
   value_coef: float = setting(0.5, "[0, inf)")
   max_grad_norm: float = setting(0.5, "(0, inf)")   # per task's gradient
   normalize_observations: bool = True

@@ -3,7 +3,7 @@ linkarm's `ppo` on the same task, backend, card, envs per update and env steps: 
 linkarm's reference learner is PPO as the field runs it (issue #47).
 
 Both learners get the same settings where both have them: 40-40 ReLU networks, Adam at 1e-3, 4
-epochs of 4 minibatches over each batch of `--num-envs` envs x 16 steps, clip 0.2, GAE lambda 0.95,
+epochs of ppo's minibatches (16) over each batch of `--num-envs` envs x 16 steps, clip 0.2, GAE lambda 0.95,
 gamma 0.99, gradient norm 0.5, ppo's entropy bonus (its entropy_cost, 0.01), observations
 normalised, no reward scaling.
 What stays Brax's own: at a time limit it drops the cut step's TD error (its `truncation` mask;
@@ -56,14 +56,14 @@ def brax_ppo(task: str, backend: str, seed: int, env_steps: int, num_envs: int, 
   from brax.training.agents.ppo import train as ppo
   spec = envs.parse_task(task)
   env = envs.make(task, backend=backend, time_limit=False)
-  minibatches = 4
+  minibatches, epochs = PPOConfig().minibatches, PPOConfig().epochs
   network = functools.partial(ppo_networks.make_ppo_networks, policy_hidden_layer_sizes=(40, 40),
                               value_hidden_layer_sizes=(40, 40))
   started = time.perf_counter()
   _, _, metrics = ppo.train(
       environment=env, num_timesteps=env_steps, episode_length=spec.episode_length, num_envs=num_envs,
       learning_rate=1e-3, entropy_cost=PPOConfig().entropy_cost, discounting=0.99, unroll_length=unroll,
-      batch_size=num_envs // minibatches, num_minibatches=minibatches, num_updates_per_batch=4,
+      batch_size=num_envs // minibatches, num_minibatches=minibatches, num_updates_per_batch=epochs,
       normalize_observations=True, reward_scaling=1.0, clipping_epsilon=0.2, gae_lambda=0.95,
       max_grad_norm=0.5, network_factory=network, seed=seed, num_evals=2,
       num_eval_envs=128, deterministic_eval=True)
