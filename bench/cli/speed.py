@@ -17,7 +17,7 @@ from bench.run.paths import DEFAULT_HELP, default_root
 PHYSICS_DEFAULTS = {"tasks": ",".join(f"{family}-2" for family in envs.FAMILIES), "batch": speed.DEFAULT_BATCHES,
                     "steps": 100, "no_rollout": False}
 TRAIN_DEFAULTS = {"batch": "1", "algo": ",".join(algos.PAPER_ALGOS), "families": "reacher", "updates": 5, "seeds": 1,
-                  "together": False, "fuse_tasks": "off"}
+                  "together": False, "fuse_tasks": "off", "protocol": "paper"}
 
 
 def add_parser(sub):
@@ -44,6 +44,9 @@ def add_parser(sub):
                  help="with --train: comma list of off, on, world: a family's tasks stepped one after "
                       "another, in one scan, or as one physics world (algos/train.py Trainer.fuse_tasks, "
                       "share_world)")
+  p.add_argument("--protocol", choices=("paper", "parallel"), default=None,
+                 help="with --train: the paper's (default; --batch episodes per task per update) or the parallel "
+                      "one (--batch envs per task and seed, 16 steps each per update, as the study trains)")
   p.add_argument("--out", default=str(default_root() / "speed"),
                  help=f"the speed folder (default: speed/ under {DEFAULT_HELP}); one subfolder per card")
   p.add_argument("--resume", action="store_true",
@@ -82,9 +85,12 @@ def main(args: argparse.Namespace) -> None:
   out = Path(args.out) / results.card_slug()
   if args.train:
     fuse_choices = parse_list(args.fuse_tasks, tuple(speed.FUSE), "--fuse-tasks choice")
+    if args.protocol == "parallel" and fuse_choices != ["off"]:
+      raise UsageError("--fuse-tasks applies to the paper protocol: the parallel one steps a family's tasks in one "
+                       "scan, each in worlds of its own; leave --fuse-tasks out")
     algo_names = parse_list(args.algo, tuple(algos.ALGOS), "algorithm")
     families = parse_list(args.families, tuple(envs.FAMILIES), "family")
     speed.training_files(backends, families, batches, fuse_choices, algo_names, args.seeds, args.updates,
-                         args.together, out, args.resume)
+                         args.together, out, args.resume, protocol=args.protocol)
     return
   speed.physics_files(backends, tasks, batches, args.steps, out, args.resume, rollout=not args.no_rollout)

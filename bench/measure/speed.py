@@ -8,7 +8,8 @@ Counting: one step is one control step of one world (FRAME_SKIP = 2 physics step
 - mujoco.rollout: MuJoCo C over every core this process may use, on the same model, the CPU
   baseline, at one batch per task: min(largest --batch, ROLLOUT_MAX_BATCH).
 - --train: env-steps/s of a whole training update (rollout + losses + Adam) per algorithm,
-  counting every simulated world-step (all of the batch runs to the episode's step limit).
+  counting every simulated world-step: under the paper's protocol all of the batch runs to the
+  episode's step limit; under the parallel one each env advances unroll_length steps.
 Compile time (XLA compile + a first, warm-up call) is measured apart from run time (the median of
 TIMED_RUNS further calls; rows from before it record no "timed_runs": one call). A point
 whose state goes NaN/Inf (or beyond mjMAXVAL) is marked "nonfinite" and its speed is not a valid
@@ -234,15 +235,20 @@ def measure_rollout(task: str, batch: int, steps: int) -> dict:
 
 def measure_training(family: str, backend: str, num_envs: int, updates: int, algo_names,
                      seeds: int = 1, together: bool = False, fuse_tasks: bool = False,
-                     share_world: bool = False) -> list[dict]:
+                     share_world: bool = False, protocol: str = "paper") -> list[dict]:
   """Whole training updates (rollout, losses, Adam) per algorithm, or of the listed algorithms as
   one program (`together`, as `bench train --algo a,b` and the study run them), at `seeds` seeds;
-  `fuse_tasks` and `share_world` as algos.train.Trainer's."""
+  `fuse_tasks` and `share_world` as algos.train.Trainer's. Under the paper's protocol `num_envs` is
+  the episodes per task per update; under the parallel one the envs per task and seed, each
+  advancing Config's unroll_length steps per update."""
   from algos.train import Trainer
   tasks = envs.family_tasks(family)
   rows = []
   for names in ([tuple(algo_names)] if together else [(n,) for n in algo_names]):
-    cfg = algos.Config(seeds=seeds, num_envs=num_envs, episodes=num_envs * updates, chunk=updates)
+    cfg = algos.Config(seeds=seeds, num_envs=num_envs, episodes=num_envs * updates, chunk=updates,
+                       protocol=protocol, env_steps=num_envs * algos.Config.unroll_length * updates)
+    steps_per_world = ([cfg.unroll_length] * len(tasks) if protocol == "parallel"
+                       else [envs.parse_task(t).episode_length for t in tasks])
     trainer = Trainer(cfg, names, tasks, backend, fuse_tasks=fuse_tasks, share_world=share_world)
     state = trainer.init(jax.random.key(0))
     t0 = time.perf_counter()
@@ -250,19 +256,20 @@ def measure_training(family: str, backend: str, num_envs: int, updates: int, alg
     t1 = time.perf_counter()
     state, logs = jax.block_until_ready(trainer.run_chunk(state))
     seconds = time.perf_counter() - t1
-    # Every world-step of every algorithm and seed (worlds keep stepping after their episode
-    # ends, masked), and the transitions inside episodes alone.
-    simulated = updates * num_envs * seeds * len(names) * sum(envs.parse_task(t).episode_length for t in tasks)
+    # Every world-step of every algorithm and seed (under the paper's protocol worlds keep stepping
+    # after their episode ends, masked), and the transitions inside episodes alone.
+    simulated = updates * num_envs * seeds * len(names) * sum(steps_per_world)
     in_episode = float(sum(np.asarray(t["steps"]).sum() for log in logs for t in log["tasks"]))
     name = "+".join(names)
-    rows.append({"family": family, "algo": name, "backend": backend, "num_envs": num_envs, "seeds": seeds,
+    rows.append({"family": family, "algo": name, "backend": backend, "protocol": protocol, "num_envs": num_envs,
+                 "unroll_length": cfg.unroll_length if protocol == "parallel" else None, "seeds": seeds,
                  "fuse_tasks": trainer.fuse_tasks, "share_world": trainer.share_world, "updates": updates, "compile_and_first_chunk_s": round(t1 - t0, 2),
                  "simulated_env_steps_per_s": simulated / seconds,
                  "in_episode_env_steps_per_s": in_episode / seconds,
-                 # What bounds the paper's protocol (one episode per update): updates are sequential.
+                 # What bounds both protocols at small batches: updates are sequential.
                  "seconds_per_update": seconds / updates,
                  "valid": bool(np.asarray(state.failure).sum() == 0)})
-    print(f"train {name:>13} {family:<8} {backend:<12} E={num_envs:<7} seeds={seeds:<4} "
+    print(f"train {name:>13} {family:<8} {backend:<12} {protocol:<8} E={num_envs:<7} seeds={seeds:<4} "
           f"{'one world ' if trainer.share_world else 'fused ' if trainer.fuse_tasks else ''}"
           f"{rows[-1]['simulated_env_steps_per_s']:.3g} env-steps/s (simulated), "
           f"{rows[-1]['seconds_per_update']:.3g} s per update", flush=True)
@@ -270,7 +277,7 @@ def measure_training(family: str, backend: str, num_envs: int, updates: int, alg
 
 
 def training_files(backends, families, batches, fuse_choices, algo_names, seeds: int, updates: int,
-                   together: bool, out: Path, resume: bool = False) -> None:
+                   together: bool, out: Path, resume: bool = False, protocol: str = "paper") -> None:
   """`measure_training` for every backend, family, batch (envs per task) and FUSE choice, merged into
   <out>/train_<backend>.json after every point (a call cut short keeps what it measured); with
   `resume`, the points the file already holds from this device and these versions are skipped."""
@@ -281,7 +288,8 @@ def training_files(backends, families, batches, fuse_choices, algo_names, seeds:
     for family in families:
       for b in batches:
         for fuse in fuse_choices:
-          points = [_POINT["train"]({"family": family, "algo": a, "num_envs": b, "seeds": seeds, **FUSE[fuse]})
+          points = [_POINT["train"]({"family": family, "algo": a, "num_envs": b, "seeds": seeds, "protocol": protocol,
+                                     **FUSE[fuse]})
                     for a in programs]
           todo = [a for a, point in zip(programs, points) if point not in measured]
           if not todo:
@@ -289,7 +297,7 @@ def training_files(backends, families, batches, fuse_choices, algo_names, seeds:
                   "measured already (--resume)", flush=True)
             continue
           rows += measure_training(family, backend, b, updates, algo_names if together else todo,
-                                   seeds, together, **FUSE[fuse])
+                                   seeds, together, protocol=protocol, **FUSE[fuse])
           write_merged(path, rows, complete=False, mode="train")   # a call cut short keeps what it measured
     print(f"wrote {write_merged(path, rows, complete=True, mode='train')}" if rows else f"{backend}: nothing measured")
 
@@ -308,7 +316,8 @@ def physics_files(backends, tasks, batches, steps: int, out: Path, resume: bool 
 # What one measured point is, per mode: a later call re-measuring it replaces it.
 _POINT = {"physics": lambda r: (envs.TASKS.index(r["task"]), r["batch"]),
           "train": lambda r: (tuple(envs.FAMILIES).index(r["family"]), r["algo"], r["num_envs"], r.get("seeds", 1),
-                              r.get("fuse_tasks", False), r.get("share_world", False))}
+                              r.get("fuse_tasks", False), r.get("share_world", False),
+                              r.get("protocol", "paper"))}   # rows before the parallel protocol: the paper's
 FUSE = {"off": {}, "on": {"fuse_tasks": True}, "world": {"share_world": True}}
 
 

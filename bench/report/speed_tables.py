@@ -165,14 +165,17 @@ def speed_tables(docs: list[dict]) -> list[str]:
     out += ["### Training throughput", "",
             "Env steps/s of whole updates (rollout, losses, Adam), counting every simulated world-step. "
             "Tasks stepped: one scan per task (apart), the family's tasks in one scan (one scan: algos/train.py "
-            "`fuse_tasks`) or as one physics world in one scan (one world: `share_world`, envs/world.py).", "",
-            "| device | backend | family | algorithm(s) in one program | episodes per update | seeds | tasks stepped | env steps/s | s per update | valid |",
+            "`fuse_tasks`; the parallel protocol's always) or as one physics world in one scan (one world: `share_world`, "
+            "envs/world.py).", "",
+            "| device | backend | family | algorithm(s) in one program | per task and update | seeds | tasks stepped | env steps/s | s per update | valid |",
             "|---|---|---|---|---|---|---|---|---|---|"]
     for d, r in sorted(train, key=lambda x: (x[0]["device"], x[1]["backend"], x[1]["family"], x[1]["algo"],
-                                             x[1]["num_envs"], x[1].get("seeds", 1), x[1].get("fuse_tasks", False),
-                                             x[1].get("share_world", False))):
-      out.append(f"| {d['device']} | {r['backend']} | {r['family']} | {r['algo']} | {r['num_envs']} | {r.get('seeds', 1)} | "
-                 f"{'one world' if r.get('share_world') else 'one scan' if r.get('fuse_tasks') else 'apart'} | "
+                                             x[1].get("protocol", "paper"), x[1]["num_envs"], x[1].get("seeds", 1),
+                                             x[1].get("fuse_tasks", False), x[1].get("share_world", False))):
+      per_update = (f"{r['num_envs']} envs x {r['unroll_length']} steps per seed" if r.get("protocol") == "parallel"
+                    else f"{r['num_envs']} episode{'s' if r['num_envs'] > 1 else ''}")
+      out.append(f"| {d['device']} | {r['backend']} | {r['family']} | {r['algo']} | {per_update} | {r.get('seeds', 1)} | "
+                 f"{'one world' if r.get('share_world') else 'one scan' if r.get('fuse_tasks') or r.get('protocol') == 'parallel' else 'apart'} | "
                  f"{r['simulated_env_steps_per_s']:.3g} | {r.get('seconds_per_update', float('nan')):.3g} | "
                  f"{'yes' if r['valid'] else 'NO'} |")
     out.append("")

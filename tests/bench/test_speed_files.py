@@ -129,7 +129,7 @@ def test_training_speed_of_algorithms_trained_together_at_several_seeds(tmp_path
   assert all(0 < r["in_episode_env_steps_per_s"] <= r["simulated_env_steps_per_s"] * (1 + 1e-9) for r in rows)
   table = "\n".join(speed_tables.speed_tables(load.load_speed(tmp_path)[0]))
   for stepped in ("apart", "one world"):
-    assert f"| reacher | a2c+mtac | 1 | 2 | {stepped} |" in table
+    assert f"| reacher | a2c+mtac | 1 episode | 2 | {stepped} |" in table
   # --resume skips the points the file holds and leaves it be.
   written = path.read_bytes()
   capsys.readouterr()
@@ -153,6 +153,23 @@ def test_training_speed_resume_measures_only_the_missing_algorithms(tmp_path, mo
   argv = lambda algos: ["speed", "--train", "--backend", "mujoco", "--algo", algos, "--out", str(tmp_path), "--resume"]
   assert main(argv("a2c")) == 0 and main(argv("a2c,mtac")) == 0
   assert calls == [("a2c",), ("mtac",)]
+
+
+def test_training_speed_under_the_parallel_protocol_counts_unroll_steps_per_env(tmp_path):
+  """`--protocol parallel`: --batch is envs per task and seed, each advancing unroll_length steps per
+  update, so an update simulates E x 16 steps per task and seed (not the episode length), all of them
+  inside episodes (the envs restart by themselves); the paper protocol's point at the same batch is
+  another point of the same file; --fuse-tasks has nothing to choose there and is refused."""
+  argv = ["speed", "--train", "--backend", "mujoco", "--families", "reacher", "--batch", "2", "--updates", "2",
+          "--algo", "a2c", "--out", str(tmp_path)]
+  assert main(argv + ["--protocol", "parallel"]) == 0
+  [path] = tmp_path.glob("*/train_mujoco.json")
+  [row] = results.load_json(path, "speed")["rows"]
+  assert (row["protocol"], row["num_envs"], row["unroll_length"], row["valid"]) == ("parallel", 2, 16, True)
+  # 2 updates x 2 envs x 16 steps x 3 tasks, every one inside an episode.
+  assert row["in_episode_env_steps_per_s"] == pytest.approx(row["simulated_env_steps_per_s"])
+  assert row["simulated_env_steps_per_s"] * row["seconds_per_update"] * 2 == pytest.approx(2 * 2 * 16 * 3)
+  assert main(argv + ["--protocol", "parallel", "--fuse-tasks", "world"]) == 2
 
 
 def test_a_world_gone_non_finite_counts_once_and_invalidates_the_point(monkeypatch):
