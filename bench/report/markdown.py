@@ -327,15 +327,17 @@ BAR_MEAN, BAR_LO, BAR_STEPS, BAR_SEEDS = 0.90, 0.80, 5e7, 5
 
 def learnability_rows(runs) -> list:
   """Per task, backend and learner: the single-task reference's (LEARNABILITY_ALGO) Scores under the
-  parallel protocol, from its most faithful full run at its defaults, and from the reference as it
-  was before a setting was added to it (labelled so: ppo before its entropy_cost), at its defaults
-  first."""
+  parallel protocol, from its full run at its defaults that the bar can judge (at least BAR_SEEDS
+  seeds, at most BAR_STEPS env steps) with the largest budget, then the most seeds (never chosen by
+  its outcome); and from the reference as it was before a setting was added or changed (labelled
+  so: ppo before its entropy_cost), at its defaults first."""
   def reference(r):
     added = set(added_settings(algos.ALGOS[r.algo].Config)) if r.algo in algos.ALGOS else set()
     return r.at_defaults or (r.whole_family and set(r.settings_off_default) <= added)
   best = {}
   for run in sorted((r for r in views.full(runs) if r.algo == LEARNABILITY_ALGO and r.protocol.kind == "parallel"
-                     and reference(r)), key=lambda r: (r.protocol.faithfulness(), r.run_id)):
+                     and reference(r)), key=lambda r: (not (r.protocol.seeds >= BAR_SEEDS and r.protocol.budget <= BAR_STEPS),
+                                                       -r.protocol.budget, -r.protocol.seeds, r.run_id)):
     for task in run.tasks:
       best.setdefault((task, run.backend_label, run.label), scores(run, task))
   order = lambda k: (envs.TASKS.index(k[0]) if k[0] in envs.TASKS else 99, k[1], k[2] != LEARNABILITY_ALGO, k[2])

@@ -160,6 +160,18 @@ def test_learnability_keeps_the_reference_from_before_a_setting_apart_and_after_
   assert readme.index("`ppo` alone meets") < readme.index("`ppo (entropy_cost 0)` alone meets")
 
 
+def test_learnability_judges_the_largest_budget_within_the_bar_whatever_its_outcome():
+  """Of the reference's runs on a task: the largest budget of at least 5 seeds and at most 5e7 env
+  steps (the study's short run and a longer one: the longer), not the best-scoring run; a run
+  beyond the bar's budget is judged only where there is none within it."""
+  from bench.report import markdown
+  run = lambda run_id, steps, level, seeds=5: Run.from_doc(fake_run(
+      "ppo", seeds=seeds, run_id=run_id, level=level, config={"protocol": "parallel", "num_envs": 8, "env_steps": steps}))
+  short, long_, huge, few = run("short", 3_000_000, 0.95), run("long", 20_000_000, 0.5), run("huge", 10**8, 1.0), run("few", 40_000_000, 1.0, 3)
+  assert {r.run.run_id for r in markdown.learnability_rows([short, long_, huge, few])} == {"long"}
+  assert {r.run.run_id for r in markdown.learnability_rows([huge, few])} == {"huge"}
+
+
 def test_the_study_time_sums_each_familys_program():
   runs = []
   for family, wall in (("reacher", 100.0), ("insert", 300.0)):
