@@ -29,10 +29,11 @@ class PPOConfig(Config):
   epochs: int = setting(4, "[1, inf]")           # passes over each update's batch
   # Per epoch, per task. Under the parallel protocol an update's wall time is the latency of its
   # unroll_length sequential control steps, and learning follows the number of updates, not the
-  # data: 16 minibatches (64 SGD steps per update) learned grasp-2 in a quarter of the updates
-  # that 4 did not (2 CPU seeds, 128 envs: 0.69 success at 245 updates against 0 at 980;
-  # results/NOTES.md). Brax's PPO defaults to 32. Runs before it ran at 4.
-  minibatches: int = setting(16, "[1, inf]", before=4)
+  # data, so each update must learn more. 32 minibatches (Brax's PPO default; 128 SGD steps per
+  # update) learned grasp-3 where 16 and 4 did not (2 CPU seeds, 128 envs: 0.68 success at 245
+  # updates with 32, 0 to 735 with 16); 16 learned grasp-2 where 4 did not (0.69 at 245 against 0 to
+  # 980; results/NOTES.md). Runs before it ran at 4.
+  minibatches: int = setting(32, "[1, inf]", before=4)
   value_coef: float = setting(0.5, "[0, inf)")
   max_grad_norm: float = setting(0.5, "(0, inf)")   # per task's gradient
   normalize_observations: bool = True

@@ -382,7 +382,7 @@ def test_ppo_has_its_own_entropy_bonus_and_ignores_the_common_one():
 
 
 def test_a_setting_added_since_runs_were_made_changes_only_the_ids_of_jobs_that_train_it():
-  """ppo's entropy_cost (added 2026-12-23) and its minibatches (default 4 -> 16 on 2026-12-24): a
+  """ppo's entropy_cost (added 2026-12-23) and its minibatches (default 4 -> 32 on 2026-12-24): a
   study program with ppo gets a new run id at each, so the results and checkpoints of the ppo that
   ran before neither resume nor count as finished; a program of the paper's four keeps its id (the
   ids below are those before each change)."""
@@ -392,7 +392,7 @@ def test_a_setting_added_since_runs_were_made_changes_only_the_ids_of_jobs_that_
   assert Job(parallel, algos.PAPER_ALGOS, tasks, "warp").run_id == "reacher_warp_full_adf0adbe"
   assert Job(Config(seeds=2, episodes=24, chunk=2), ("a2c",), ("reacher-2",), "mujoco").run_id == "reacher-2_mujoco_full_992777dc"
   with_ppo = Job(parallel, algos.PAPER_ALGOS + ("ppo",), tasks, "warp")
-  assert with_ppo.added_settings == {"ppo": {"entropy_cost": 0.01, "minibatches": 16}}
+  assert with_ppo.added_settings == {"ppo": {"entropy_cost": 0.01, "minibatches": 32}}
   assert with_ppo.run_id not in ("reacher_warp_full_90be200e", "reacher_warp_full_2004e718")
 
 
