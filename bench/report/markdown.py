@@ -175,12 +175,20 @@ def readme_headline(res: Results) -> str:
       return "-"
     est, lo, hi = stats.contrast_ci([s.term(1 / len(got), "success") for s in got])
     return format_ci(est, (lo, hi))
+  # Rows run under other budgets or batches (the reference's learnability runs beside the study's)
+  # say so under the table: one line per set of rows that share their runs' protocols.
+  runs_of = {a: _protocols({k: s for k, s in cells.items() if k[0] == a}) for a in algos_}
+  groups = {}
+  for a in algos_:
+    groups.setdefault(runs_of[a], []).append(_name(a))
   seeds = "/".join(sorted({str(s.seeds) for s in cells.values()}))
+  note = ([] if len(groups) == 1 else
+          ["", "Runs: " + "; ".join(f"{', '.join(names)}: {desc}" for desc, names in groups.items()) + "."])
   return "\n".join([f"Final success on `{backend}`, mean over each family's 2-, 3- and 4-link tasks [95% CI], "
                     f"{seeds} seeds, {PROTOCOL_WORDS[kind]} "
                     f"([results/README.md](results/README.md) has each task and run):", ""]
                    + _table(["algorithm"] + [f.capitalize() for f in families],
-                            [[_name(a)] + [cell(a, f) for f in families] for a in algos_])).rstrip() + "\n"
+                            [[_name(a)] + [cell(a, f) for f in families] for a in algos_])[:-1] + note).rstrip() + "\n"
 
 
 def splice_readme(text: str, block: str) -> str:

@@ -112,7 +112,10 @@ def command_line() -> str:
   """The command that made a results file, as a shell line: `python -m bench ...`, after the
   COMPILER_ENV variables that were set."""
   env = [f"{name}={shlex.quote(os.environ[name])}" for name in COMPILER_ENV if os.environ.get(name)]
-  return " ".join(env + ["python -m bench"] + sys.argv[1:])
+  # `python -m bench.brax_ppo` runs as __main__ too: name the module that did.
+  spec = getattr(sys.modules.get("__main__"), "__spec__", None)
+  module = spec.name.removesuffix(".__main__") if spec and spec.name.startswith("bench") else "bench"
+  return " ".join(env + [f"python -m {module}"] + sys.argv[1:])
 
 
 def provenance() -> dict[str, Any]:
