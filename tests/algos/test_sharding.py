@@ -25,14 +25,18 @@ def test_four_devices_give_the_same_curves_as_one(tmp_path):
   assert one["curves"] == four["curves"]
 
 
-def test_seeds_must_split_evenly(tmp_path):
-  env = {**os.environ, "JAX_PLATFORMS": "cpu", "XLA_FLAGS": "--xla_force_host_platform_device_count=4"}
-  proc = subprocess.run([sys.executable, "-m", "bench", "train", "--seeds", "3", "--devices", "2",
-                         "--out", str(tmp_path)], capture_output=True, text=True, env=env)
-  assert proc.returncode == 2 and "do not split evenly over 2 devices" in proc.stderr
-  proc = subprocess.run([sys.executable, "-m", "bench", "train", "--seeds", "8", "--devices", "8",
-                         "--out", str(tmp_path)], capture_output=True, text=True, env=env)
-  assert proc.returncode == 2 and "this host has 4 cpu device(s)" in proc.stderr
-  proc = subprocess.run([sys.executable, "-m", "bench", "train", "--seeds", "4", "--devices", "2",
-                         "--backend", "warp", "--out", str(tmp_path)], capture_output=True, text=True, env=env)
-  assert proc.returncode == 2 and "the warp backend runs on one device" in proc.stderr, proc.stderr
+def test_seeds_must_split_evenly(tmp_path, monkeypatch, capsys):
+  """Refused in one line (exit 2) before anything is built: in this process, with the host's
+  devices as 4 CPU devices (what the subprocess above gets from XLA_FLAGS), so that no interpreter
+  starts for a check that needs none."""
+  import jax
+  from algos import train
+  from bench.__main__ import main
+  monkeypatch.setattr(train.jax, "local_devices", lambda: [jax.devices("cpu")[0]] * 4)
+  def refused(*argv):
+    assert main(["train", *argv, "--out", str(tmp_path)]) == 2
+    return capsys.readouterr().err
+  assert "do not split evenly over 2 devices" in refused("--seeds", "3", "--devices", "2")
+  assert "this host has 4 cpu device(s)" in refused("--seeds", "8", "--devices", "8")
+  assert "the warp backend runs on one device" in refused("--seeds", "4", "--devices", "2", "--backend", "warp")
+  assert not any(tmp_path.iterdir())

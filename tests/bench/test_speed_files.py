@@ -115,29 +115,29 @@ def test_speed_records_a_task_the_backend_cannot_express(tmp_path, capsys):
 
 def test_training_speed_of_algorithms_trained_together_at_several_seeds(tmp_path, capsys):
   """`bench speed --train --together --seeds 2`: one program of both algorithms, as the study runs
-  them; its env steps count every algorithm and seed; the tasks stepped apart and as one physics
-  world are two points. (`--fuse-tasks on` is the same path with another flag; its bits are
-  tests/algos/test_train.py's, and a third program would cost this test a third of its time.)"""
+  them; its env steps count every algorithm and seed; the tasks stepped as one physics world.
+  (`--fuse-tasks off` and `on` are the same path with other flags; their bits are
+  tests/algos/test_train.py's, and each program costs this test about 45 s of compiling; the
+  parallel protocol's point is the next test's.)"""
   assert main(["speed", "--train", "--backend", "mujoco", "--families", "reacher", "--batch", "1",
-               "--updates", "1", "--algo", "a2c,mtac", "--seeds", "2", "--together", "--fuse-tasks", "off,world",
+               "--updates", "1", "--algo", "a2c,mtac", "--seeds", "2", "--together", "--fuse-tasks", "world",
                "--out", str(tmp_path / "speed")]) == 0
   [path] = tmp_path.glob("speed/*/train_mujoco.json")
   rows = results.load_json(path, "speed")["rows"]
   assert sorted((r["algo"], r["seeds"], r["fuse_tasks"], r["share_world"], r["valid"]) for r in rows) == [
-      ("a2c+mtac", 2, False, False, True), ("a2c+mtac", 2, False, True, True)]
+      ("a2c+mtac", 2, False, True, True)]
   # 2 algorithms x 2 seeds x (3 tasks x 100 steps) per update: in-episode steps are at most that.
   assert all(0 < r["in_episode_env_steps_per_s"] <= r["simulated_env_steps_per_s"] * (1 + 1e-9) for r in rows)
   table = "\n".join(speed_tables.speed_tables(load.load_speed(tmp_path)[0]))
-  for stepped in ("apart", "one world"):
-    assert f"| reacher | a2c+mtac | 1 episode | 2 | {stepped} |" in table
+  assert "| reacher | a2c+mtac | 1 episode | 2 | one world |" in table
   # --resume skips the points the file holds and leaves it be.
   written = path.read_bytes()
   capsys.readouterr()
   assert main(["speed", "--train", "--backend", "mujoco", "--families", "reacher", "--batch", "1",
-               "--updates", "1", "--algo", "a2c,mtac", "--seeds", "2", "--together", "--fuse-tasks", "off,world",
+               "--updates", "1", "--algo", "a2c,mtac", "--seeds", "2", "--together", "--fuse-tasks", "world",
                "--out", str(tmp_path / "speed"), "--resume"]) == 0
   out = capsys.readouterr().out
-  assert out.count("measured already (--resume)") == 2 and "mujoco: nothing measured" in out, out
+  assert out.count("measured already (--resume)") == 1 and "mujoco: nothing measured" in out, out
   assert path.read_bytes() == written
 
 

@@ -84,8 +84,10 @@ def test_the_shared_world_is_each_tasks_own_physics_on_mujoco_c(family):
     np.testing.assert_array_equal(np.asarray(s), np.asarray(a))
 
 
-@pytest.mark.parametrize("backend", ["mjx", "warp"])
-@pytest.mark.parametrize("family", sorted(envs.FAMILIES))
+# mjx on Grasp alone (the family whose joint model holds the most: arms, fingers and a ball each),
+# as each family costs this suite 40-70 s of compiling on 2 cores; the joint model of every family is
+# checked to the bit on MuJoCo C above, and on warp where it is installed.
+@pytest.mark.parametrize("family,backend", [("grasp", "mjx")] + [(f, "warp") for f in sorted(envs.FAMILIES)])
 def test_the_shared_world_agrees_with_separate_worlds_to_the_solvers_tolerance(family, backend):
   """From resets under random actions (joint limits are hit, contacts are not): agreement to about
   float32 precision (seen: at most 3e-5 in 100 steps of Grasp on mjx), not to the bit."""
