@@ -342,10 +342,12 @@ def learnability_rows(runs) -> list:
   def reference(r):
     added = set(added_settings(algos.ALGOS[r.algo].Config)) if r.algo in algos.ALGOS else set()
     return r.at_defaults or (r.whole_family and set(r.settings_off_default) <= added)
+  def preferred(r):   # judgeable by the bar first, then the largest budget, the most seeds
+    p = r.protocol
+    return (not (p.seeds >= BAR_SEEDS and p.budget <= BAR_STEPS), -p.budget, -p.seeds, r.run_id)
   best = {}
   for run in sorted((r for r in views.full(runs) if r.algo == LEARNABILITY_ALGO and r.protocol.kind == "parallel"
-                     and reference(r)), key=lambda r: (not (r.protocol.seeds >= BAR_SEEDS and r.protocol.budget <= BAR_STEPS),
-                                                       -r.protocol.budget, -r.protocol.seeds, r.run_id)):
+                     and reference(r)), key=preferred):
     for task in run.tasks:
       best.setdefault((task, run.backend_label, run.label), scores(run, task))
   order = lambda k: (envs.TASKS.index(k[0]) if k[0] in envs.TASKS else 99, k[1], k[2] != LEARNABILITY_ALGO, k[2])
