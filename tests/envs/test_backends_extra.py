@@ -207,10 +207,14 @@ def test_brax_maximal_pipelines_refuse(pipeline, task):
 # (mujoco, mjx and warp run all nine tasks under jit and vmap in test_parity.py and test_world.py)
 
 LONGER_ARMS = [t for t in envs.TASKS if t not in TASKS]
+# brax-generalized compiles each arm for about 20 s on 2 cores: its 4-link arms alone (the 3-link
+# ones are the same generated model with one link fewer); mjx-warp runs all six.
+BRAX_LONGER_ARMS = [t for t in LONGER_ARMS if t.endswith("-4")]
 
 
-@pytest.mark.parametrize("backend,task", [pytest.param(b, t, marks=needs(b))
-                                          for b in ("mjx-warp", "brax-generalized") for t in LONGER_ARMS])
+@pytest.mark.parametrize("backend,task", [pytest.param(b, t, marks=needs(b)) for b, tasks in
+                                          (("mjx-warp", LONGER_ARMS), ("brax-generalized", BRAX_LONGER_ARMS))
+                                          for t in tasks])
 def test_longer_arms_reset_and_step_under_jit_and_vmap(backend, task):
   env = envs.make(task, backend=backend)
   keys = jax.random.split(jax.random.key(1), 2)
