@@ -29,10 +29,11 @@ class PPOConfig(Config):
   epochs: int = setting(4, "[1, inf]")           # passes over each update's batch
   # Per epoch, per task. Under the parallel protocol an update's wall time is the latency of its
   # unroll_length sequential control steps, and learning follows the number of updates, not the
-  # data, so each update must learn more. 32 minibatches (Brax's PPO default; 128 SGD steps per
-  # update) learned grasp-3 where 16 and 4 did not (2 CPU seeds, 128 envs: 0.68 success at 245
-  # updates with 32, 0 to 735 with 16); 16 learned grasp-2 where 4 did not (0.69 at 245 against 0 to
-  # 980; results/NOTES.md). Runs before it ran at 4.
+  # data, so each update must learn more. 16 minibatches learned grasp-2 where 4 did not (2 CPU
+  # seeds, 128 envs: 0.69 success at 245 updates against 0 to 980), and 32 (Brax's PPO default; 128
+  # SGD steps per update) grasp-3 where 16 did not (0.68 at 245 against 0 to 735); at 32, 5 seeds of
+  # grasp-3 gave one breakthrough in 490 updates, so that pair of seeds was lucky (results/NOTES.md).
+  # On the GPU at 32 every Reacher and Insert task reaches 1.00. Runs before it ran at 4.
   minibatches: int = setting(32, "[1, inf]", before=4)
   value_coef: float = setting(0.5, "[0, inf)")
   max_grad_norm: float = setting(0.5, "(0, inf)")   # per task's gradient
