@@ -56,14 +56,15 @@ def brax_ppo(task: str, backend: str, seed: int, env_steps: int, num_envs: int, 
   from brax.training.agents.ppo import train as ppo
   spec = envs.parse_task(task)
   env = envs.make(task, backend=backend, time_limit=False)
-  minibatches, epochs = PPOConfig().minibatches, PPOConfig().epochs
+  defaults = PPOConfig()
+  minibatches = defaults.minibatches
   network = functools.partial(ppo_networks.make_ppo_networks, policy_hidden_layer_sizes=(40, 40),
                               value_hidden_layer_sizes=(40, 40))
   started = time.perf_counter()
   _, _, metrics = ppo.train(
       environment=env, num_timesteps=env_steps, episode_length=spec.episode_length, num_envs=num_envs,
-      learning_rate=1e-3, entropy_cost=PPOConfig().entropy_cost, discounting=0.99, unroll_length=unroll,
-      batch_size=num_envs // minibatches, num_minibatches=minibatches, num_updates_per_batch=epochs,
+      learning_rate=1e-3, entropy_cost=defaults.entropy_cost, discounting=0.99, unroll_length=unroll,
+      batch_size=num_envs // minibatches, num_minibatches=minibatches, num_updates_per_batch=defaults.epochs,
       normalize_observations=True, reward_scaling=1.0, clipping_epsilon=0.2, gae_lambda=0.95,
       max_grad_norm=0.5, network_factory=network, seed=seed, num_evals=2,
       num_eval_envs=128, deterministic_eval=True)

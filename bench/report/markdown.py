@@ -177,10 +177,9 @@ def readme_headline(res: Results) -> str:
     return format_ci(est, (lo, hi))
   # Rows run under other budgets or batches (the reference's learnability runs beside the study's)
   # say so under the table: one line per set of rows that share their runs' protocols.
-  runs_of = {a: _protocols({k: s for k, s in cells.items() if k[0] == a}) for a in algos_}
   groups = {}
   for a in algos_:
-    groups.setdefault(runs_of[a], []).append(_name(a))
+    groups.setdefault(_protocols({k: s for k, s in cells.items() if k[0] == a}), []).append(_name(a))
   seeds = "/".join(sorted({str(s.seeds) for s in cells.values()}))
   note = ([] if len(groups) == 1 else
           ["", "Runs: " + "; ".join(f"{', '.join(names)}: {desc}" for desc, names in groups.items()) + "."])

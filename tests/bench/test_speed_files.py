@@ -158,8 +158,8 @@ def test_training_speed_resume_measures_only_the_missing_algorithms(tmp_path, mo
 def test_training_speed_under_the_parallel_protocol_counts_unroll_steps_per_env(tmp_path):
   """`--protocol parallel`: --batch is envs per task and seed, each advancing unroll_length steps per
   update, so an update simulates E x 16 steps per task and seed (not the episode length), all of them
-  inside episodes (the envs restart by themselves); the paper protocol's point at the same batch is
-  another point of the same file; --fuse-tasks has nothing to choose there and is refused."""
+  inside episodes (the envs restart by themselves); --fuse-tasks has nothing to choose there and is
+  refused."""
   argv = ["speed", "--train", "--backend", "mujoco", "--families", "reacher", "--batch", "2", "--updates", "2",
           "--algo", "a2c", "--out", str(tmp_path)]
   assert main(argv + ["--protocol", "parallel"]) == 0
