@@ -63,6 +63,7 @@ class GraspSpec(TaskSpec):
   episode_length: int = 120
   n_extras = 4
   study_episodes = 5000   # the paper's budget for this family
+  study_env_steps = 5_120_000   # 5000 updates of 64 envs x 16 steps, as Insert's (envs/insert.py)
   n_extra_actions = 1
   success_steps = HOLD_STEPS
   # 2: holding needs 9 mm of finger closure (was 5 mm, which no squeeze needed); 3: the ball must

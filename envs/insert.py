@@ -36,6 +36,10 @@ class InsertSpec(TaskSpec):
   # 2: 0.3 N*m motors (were 0.1: no learner solved insert-4 in its 150 steps), 100 steps.
   revision = 2
   study_episodes = 5000   # the paper's budget for this family
+  # 5000 updates of 64 envs x 16 steps, the paper's 5000 updates: A2C learns insert-2 from 1600
+  # updates on and reaches 0.93 at 3650, 0.98 at 5000 (CPU, 16 envs); the 1465 updates run before
+  # stopped every paper algorithm at 0.18 or less, still rising (results/NOTES.md).
+  study_env_steps = 5_120_000
 
   @property
   def target(self):

@@ -45,7 +45,10 @@ class TaskSpec(abc.ABC):
   revision: ClassVar[int] = 1
   study_episodes: ClassVar[int] = 3000   # episodes per task in `bench run`'s study (the paper's budget)
   # The study's budget under the parallel protocol (algos/config.py), in env steps per task,
-  # algorithm and seed: where the best algorithm's seed-mean success curve has flattened.
+  # algorithm and seed: where the best algorithm's seed-mean success curve has flattened. The
+  # paper's learners take one Adam step per update, so they learn per update, not per sample: a
+  # budget is a number of updates of the study's 64 envs x 16 steps (1024 env steps). Reacher's
+  # 2930 updates flatten every paper algorithm (results/details/learnability.md).
   study_env_steps: ClassVar[int] = 3_000_000
   # Control steps in a row that `success` must hold for the task to succeed (Grasp's "held for a
   # few steps"). The env counts them in `info["streak"]` (envs/env.py), so that every backend and
