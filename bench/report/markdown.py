@@ -73,9 +73,11 @@ def results_readme(res: Results) -> str:
   learn = learnability_rows(runs)
   for label in dict.fromkeys(s.run.label for s in learn):   # the reference at its defaults first
     rows = [s for s in learn if s.run.label == label]
-    met = [f"{s.task} ({s.run.backend_label})" for s in rows if meets_bar(s)]
+    met = [s for s in rows if meets_bar(s)]
+    # Counted in tasks, not rows: a task has a row per backend.
     lines += [f"Learnability ([details](details/learnability.md)): `{label}` alone meets the bar (final success "
-              f">= {BAR_MEAN:.2f}, CI >= {BAR_LO:.2f}) on {len(met)} of {len(rows)} task(s)" + (f": {', '.join(met)}" if met else "") + ".", ""]
+              f">= {BAR_MEAN:.2f}, CI >= {BAR_LO:.2f}) on {len({s.task for s in met})} of {len({s.task for s in rows})} "
+              "task(s)" + (f": {', '.join(f'{s.task} ({s.run.backend_label})' for s in met)}" if met else "") + ".", ""]
   study = defaultdict(list)
   for t in views.study_times(runs):
     study[t.backend].append(f"the study ({t.kind} protocol) {t.wall_s:.0f} s of training")

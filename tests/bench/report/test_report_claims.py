@@ -139,6 +139,10 @@ def test_learnability_reads_env_steps_to_each_level_for_the_single_task_referenc
   from bench.report.load import Results
   readme = markdown.results_readme(Results(Path("x"), (Run.from_doc(doc),), (), (), ()))
   assert "on 3 of 3 task(s)" in readme   # its one line in results/README.md
+  other = "mujoco" if doc["backend"] != "mujoco" else "mjx"   # the same tasks on a second backend count once
+  twice = Run.from_doc({**doc, "backend": other, "run_id": "ppo_other"})
+  readme = markdown.results_readme(Results(Path("x"), (Run.from_doc(doc), twice), (), (), ()))
+  assert "on 3 of 3 task(s)" in readme and f"reacher-2 ({other})" in readme and f"reacher-2 ({doc['backend']})" in readme
   paper_ppo = Run.from_doc(fake_run("ppo", seeds=6))   # the paper's protocol: not what learnability reads
   assert markdown.learnability_rows([paper_ppo]) == []
 
