@@ -4,7 +4,7 @@ linkarm's reference learner is PPO as the field runs it (issue #47).
 
 Both learners get the same settings where both have them: 40-40 ReLU networks, Adam at 1e-3, 4
 epochs of ppo's minibatches (32) over each batch of `--num-envs` envs x 16 steps, clip 0.2, GAE lambda 0.95,
-gamma 0.99, gradient norm 0.5, ppo's entropy bonus (its entropy_cost, 0.01), observations
+gamma 0.99, gradient norm 0.5, ppo's entropy bonus (its entropy_cost), observations
 normalised, no reward scaling.
 What stays Brax's own: at a time limit it drops the cut step's TD error (its `truncation` mask;
 its `bootstrap_on_timeout` wants a `time_out` entry that its own EpisodeWrapper does not set),
