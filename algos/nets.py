@@ -3,6 +3,7 @@ and a diagonal Gaussian policy whose log-std is a learned state-independent vect
 
 from __future__ import annotations
 
+import math
 from typing import Sequence
 
 import flax.linen as nn
@@ -28,11 +29,22 @@ class GaussianPolicy(nn.Module):
   action_size: int
   hidden: Sequence[int] = (40, 40)
   init_log_std: float = -0.5
+  # An upper bound on log_std, reached smoothly (max - softplus(max - raw)), or None. The env clips
+  # each control to [-1, 1], so past it a wider Gaussian costs a policy nothing and an entropy
+  # bonus widens it without end: ppo at entropy_cost 0.03 ended grasp-2 at std 3e4 to 5e6, a
+  # bang-bang random policy (results/NOTES.md). Smooth, so Adam can always pull it back down.
+  max_log_std: float | None = None
 
   @nn.compact
   def __call__(self, obs):
     mean = MLP(self.action_size, self.hidden)(obs)
-    log_std = self.param("log_std", nn.initializers.constant(self.init_log_std), (self.action_size,))
+    if self.max_log_std is None:
+      log_std = self.param("log_std", nn.initializers.constant(self.init_log_std), (self.action_size,))
+    else:   # the raw parameter starts where the bound maps it to init_log_std
+      cap = self.max_log_std
+      raw = self.param("log_std", nn.initializers.constant(cap - math.log(math.expm1(cap - self.init_log_std))),
+                       (self.action_size,))
+      log_std = cap - nn.softplus(cap - raw)
     return mean, jnp.broadcast_to(log_std, mean.shape)
 
 

@@ -45,6 +45,11 @@ class PPOConfig(Config):
   # 1.7e6 at 0.01; insert-2 1.00 / 1.00 against 1.00 / 0.15 at 6e5; results/NOTES.md). Runs before
   # it ran at 0.
   entropy_cost: float = setting(0.01, "[0, inf)", before=0.0)
+  # The policy's std bounded by 1, the controls' half-range (algos/nets.py), so that an entropy
+  # bonus cannot widen it past where the env's clipping hides it. Off by default for now: at
+  # entropy_cost 0.03 it made grasp-2's policy a real one (its mean action succeeds as often as its
+  # samples) but not a more successful one (results/NOTES.md).
+  bounded_std: bool = False
 
 
 def _masked_moments(x, mask):
@@ -96,6 +101,11 @@ class PPO(Algorithm):
     return {**params, "tasks": tuple(tasks)}
 
   # --- the policy and value ------------------------------------------------------------------
+  def actor_net(self, task, log_std_offset: float = 0.0):
+    c = self.config
+    return nets.GaussianPolicy(task.action_size, c.hidden, c.init_log_std + log_std_offset,
+                               0.0 if c.bounded_std else None)
+
   def policy(self, params, i, obs):
     return self.actor_net(self.tasks[i]).apply(params["tasks"][i]["actor"], self.normalize(params, i, obs))
 

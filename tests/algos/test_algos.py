@@ -411,3 +411,22 @@ def test_distral_rejects_coefficients_it_cannot_use():
     algos.make("distral-1col@kl_coef=-1", Config(), TASKS)
   # 1col composes nothing, so both coefficients at 0 (A2C beside an idle pi_0) is fine.
   algos.make("distral-1col@kl_coef=0@ent_coef=0", Config(), TASKS).init(jax.random.key(0))
+
+
+def test_a_bounded_std_starts_at_the_initial_std_stays_below_its_cap_and_can_fall():
+  """nets.GaussianPolicy(max_log_std=c): log_std = c - softplus(c - raw), the raw parameter started
+  where that is init_log_std; far above the cap it stays below c with a gradient that Adam can
+  follow back down (ppo@bounded_std=true, cap 0)."""
+  policy = nets.GaussianPolicy(2, (8,), init_log_std=-0.5, max_log_std=0.0)
+  params = policy.init(jax.random.key(0), jnp.zeros(3))
+  np.testing.assert_allclose(policy.apply(params, jnp.zeros(3))[1], -0.5, rtol=1e-5)
+  far = jax.tree.map(lambda x: x, params)
+  far["params"]["log_std"] = jnp.array([20.0, 5.0])
+  log_std_of = lambda p: policy.apply(p, jnp.zeros(3))[1]
+  assert (log_std_of(far) < 0.0).all() and log_std_of(far)[1] == pytest.approx(-np.log1p(np.exp(-5.0)), rel=1e-5)
+  grad = jax.grad(lambda p: log_std_of(p).sum())(far)["params"]["log_std"]
+  assert (grad > 0).all()   # nonzero however far past the cap: a step can always bring it back
+  unbounded = nets.GaussianPolicy(2, (8,), init_log_std=-0.5)
+  assert (unbounded.apply(unbounded.init(jax.random.key(0), jnp.zeros(3)), jnp.zeros(3))[1] == -0.5).all()
+  ppo = algos.make("ppo@bounded_std=true", Config(), TASKS)
+  assert ppo.actor_net(TASKS[0]).max_log_std == 0.0 and algos.make("ppo", Config(), TASKS).actor_net(TASKS[0]).max_log_std is None
