@@ -104,9 +104,12 @@ class Algorithm:
     return optax.apply_updates(params, updates), opt_state, loss, metrics
 
   # --- shared pieces -----------------------------------------------------------------------------
+  # An upper bound on the policy's log_std (nets.GaussianPolicy), or None: PPO's bounded_std sets it.
+  max_log_std: ClassVar[float | None] = None
+
   def actor_net(self, task: TaskSpec, log_std_offset: float = 0.0) -> nets.GaussianPolicy:
     c = self.config
-    return nets.GaussianPolicy(task.action_size, c.hidden, c.init_log_std + log_std_offset)
+    return nets.GaussianPolicy(task.action_size, c.hidden, c.init_log_std + log_std_offset, self.max_log_std)
 
   def critic_net(self) -> nets.Value:
     return nets.Value(self.config.hidden)

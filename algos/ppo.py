@@ -101,10 +101,9 @@ class PPO(Algorithm):
     return {**params, "tasks": tuple(tasks)}
 
   # --- the policy and value ------------------------------------------------------------------
-  def actor_net(self, task, log_std_offset: float = 0.0):
-    c = self.config
-    return nets.GaussianPolicy(task.action_size, c.hidden, c.init_log_std + log_std_offset,
-                               0.0 if c.bounded_std else None)
+  @property
+  def max_log_std(self):
+    return 0.0 if self.config.bounded_std else None
 
   def policy(self, params, i, obs):
     return self.actor_net(self.tasks[i]).apply(params["tasks"][i]["actor"], self.normalize(params, i, obs))
