@@ -74,13 +74,17 @@ def results_readme(res: Results) -> str:
   for label in dict.fromkeys(s.run.label for s in learn):   # the reference at its defaults first
     rows = [s for s in learn if s.run.label == label]
     met = [s for s in rows if meets_bar(s)]
-    # Counted in tasks, not rows: a task has a row per backend.
+    # Counted in tasks, not rows (a task has a row per backend), out of all nine: a task without a
+    # row (its runs on an older revision, left out) is named, not dropped from the count.
+    unmeasured = [t for t in envs.TASKS if t not in {s.task for s in rows}]
     lines += [f"Learnability ([details](details/learnability.md)): `{label}` alone meets the bar (final success "
-              f">= {BAR_MEAN:.2f}, CI >= {BAR_LO:.2f}) on {len({s.task for s in met})} of {len({s.task for s in rows})} "
-              "task(s)" + (f": {', '.join(f'{s.task} ({s.run.backend_label})' for s in met)}" if met else "") + ".", ""]
+              f">= {BAR_MEAN:.2f}, CI >= {BAR_LO:.2f}) on {len({s.task for s in met})} of {len(envs.TASKS)} "
+              "task(s)" + (f": {', '.join(f'{s.task} ({s.run.backend_label})' for s in met)}" if met else "")
+              + (f"; not measured: {', '.join(unmeasured)}" if unmeasured else "") + ".", ""]
   study = defaultdict(list)
   for t in views.study_times(runs):
-    study[t.backend].append(f"the study ({t.kind} protocol) {t.wall_s:.0f} s of training")
+    study[t.backend].append(f"the study ({t.kind} protocol) {t.wall_s:.0f} s of training"
+                            + (f" ({', '.join(t.off_budget)} not at the study budget)" if t.off_budget else ""))
   speed = speed_tables.headline(list(res.speed), {b: ", ".join(v) for b, v in study.items()})
   if speed:
     lines += ["## Speed (each backend's fastest env steps/s; its study's training time)", ""] + speed + [""]
@@ -415,26 +419,34 @@ def learnability(res: Results) -> str:
 
 # --- results/details/speed.md and provenance.md -----------------------------------------------------
 
-def study_lines(runs) -> list[str]:
-  """One line per backend and protocol kind: the study's wall time and training env steps/s, against
-  the targets (views.STUDY_TARGET_S, views.THROUGHPUT_TARGET)."""
+def study_lines(runs, speed_docs=()) -> list[str]:
+  """One line per backend and protocol kind: the study's wall time, per family with its card, against
+  views.STUDY_TARGET_S; on the throughput target's backend, its best training throughput
+  (`bench speed --train --protocol parallel`) against views.THROUGHPUT_TARGET, beside the study's own."""
   out = []
   backend_t, family_t, goal = views.THROUGHPUT_TARGET
   for t in views.study_times(runs):
-    fams = ", ".join(f"{f} {w:.0f} s ({per_s:.2g} env steps/s)" for f, w, per_s in t.per_family)
-    target = "met" if t.wall_s <= views.STUDY_TARGET_S and len(t.families) == 3 else "not met"
+    fams = ", ".join(f"{f} {w:.0f} s ({per_s:.2g} env steps/s, {card}"
+                     + (", not at its study budget" if f in t.off_budget else "") + ")"
+                     for (f, w, per_s), card in zip(t.per_family, t.cards))
+    target = ("met" if t.wall_s <= views.STUDY_TARGET_S else "not met") if t.whole else "not judged (not the whole study)"
     line = (f"- `{t.backend}`, {t.kind}: the study's {len(t.families)} famil{'y' if len(t.families) == 1 else 'ies'} "
-            f"in {t.wall_s:.0f} s of training ({fams}); at most {views.STUDY_TARGET_S:.0f} s for all three: {target}")
-    if t.backend == backend_t:
-      got = dict((f, per_s) for f, _, per_s in t.per_family).get(family_t)
-      line += (f"; at least {goal:.0e} env steps/s on {family_t.capitalize()}: "
-               + ("not measured" if got is None else f"{got:.2g}, {'met' if got >= goal else 'not met'}"))
+            f"in {t.wall_s:.0f} s of training ({fams}); at most {views.STUDY_TARGET_S:.0f} s for all three at their "
+            f"budgets: {target}")
+    if t.backend == backend_t and t.kind == "parallel":
+      best = speed_tables.best_training(list(speed_docs), backend_t, family_t)
+      own = dict((f, per_s) for f, _, per_s in t.per_family).get(family_t)
+      line += f"; training throughput at least {goal:.0e} env steps/s on {family_t.capitalize()}: " + (
+          "not measured (`bench speed --train --protocol parallel`)" if best is None else
+          f"{best[0]:.3g} at best ({best[1]['algo']}, {best[1].get('seeds', 1)} seeds x {best[1]['num_envs']} envs, "
+          f"{best[2]}), {'met' if best[0] >= goal else 'not met'}")
+      line += "" if own is None else f" (the study's own: {own:.2g})"
     out.append(line + ".")
   return out
 
 
 def speed_md(res: Results) -> str:
-  study = study_lines(res.runs)
+  study = study_lines(res.runs, res.speed)
   body = (["## The study's training time", "", "Each family's algorithms train in one program (its wall time, "
            "compile included, is in every run file of it: `timing.wall_s`); families run one after another.", ""]
           + study + [""] if study else []) + speed_tables.speed_tables(list(res.speed))

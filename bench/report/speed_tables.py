@@ -182,6 +182,24 @@ def speed_tables(docs: list[dict]) -> list[str]:
   return out
 
 
+def best_training(docs: list[dict], backend: str, family: str) -> tuple[float, dict, str] | None:
+  """(env steps/s, row, card) of the fastest valid training-throughput point (`bench speed --train`)
+  of `backend` on `family` under the parallel protocol: the protocol a throughput target is about
+  (the paper's one episode per update is latency-bound by design). Env steps counted inside
+  episodes, which under the parallel protocol is every simulated world-step."""
+  best = None
+  for d in docs:
+    if d.get("mode") != "train" or d.get("reduced"):
+      continue
+    for r in d["rows"]:
+      if (r["backend"], r["family"], r.get("protocol")) != (backend, family, "parallel") or not r.get("valid"):
+        continue
+      per_s = r.get("in_episode_env_steps_per_s", r["simulated_env_steps_per_s"])
+      if best is None or per_s > best[0]:
+        best = (per_s, r, d["device"])
+  return best
+
+
 def headline(docs: list[dict], extra: dict | None = None) -> list[str]:
   """One line per backend: its fastest valid env steps/s of the full matrix, where, on which card
   (the MuJoCo C baseline: its control steps/s, no env)."""

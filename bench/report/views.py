@@ -197,6 +197,13 @@ class StudyTime:
   wall_s: float         # summed over the families' programs (families run one after another)
   env_steps: float      # every transition of every run, task and seed
   per_family: tuple     # (family, wall_s, env steps/s)
+  off_budget: tuple[str, ...] = ()   # families whose runs are not at their study budget
+  cards: tuple[str, ...] = ()        # per family (per_family's order), the card(s) its program ran on
+
+  @property
+  def whole(self) -> bool:
+    """All three families, each at its study budget: a wall time the study's target can judge."""
+    return len(self.families) == 3 and not self.off_budget
 
   @property
   def per_s(self) -> float:
@@ -216,12 +223,15 @@ def study_times(runs) -> list[StudyTime]:
             fams.setdefault(s.run.family, protocol)
       if not fams:
         continue
-      per = []
+      per, off, cards = [], [], []
       for family, protocol in sorted(fams.items(), key=lambda kv: labels.family_order(kv[0])):
         group = {s.run for s in by_protocol(runs, backend, kind)[protocol].values() if s.run.family == family}
         wall = max(r.wall_s for r in group)
         steps = sum(c.total_steps for r in group for c in r.curves.values())
         per.append((family, wall, steps))
+        off += [] if protocol.study_budget else [family]
+        cards.append(" + ".join(sorted({r.cards_label for r in group})))
       out.append(StudyTime(backend, kind, tuple(f for f, _, _ in per), sum(w for _, w, _ in per),
-                           sum(st for _, _, st in per), tuple((f, w, st / w if w else float("nan")) for f, w, st in per)))
+                           sum(st for _, _, st in per), tuple((f, w, st / w if w else float("nan")) for f, w, st in per),
+                           tuple(off), tuple(cards)))
   return out

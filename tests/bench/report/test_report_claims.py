@@ -5,6 +5,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+import envs
 from bench.report import claims, stats, views
 from bench.report.record import Run
 from report_fakes import fake_run
@@ -138,11 +139,11 @@ def test_learnability_reads_env_steps_to_each_level_for_the_single_task_referenc
   assert row.mean() == pytest.approx(1.0) and markdown.meets_bar(row)   # 6 seeds, all at 1.0, 2000 env steps
   from bench.report.load import Results
   readme = markdown.results_readme(Results(Path("x"), (Run.from_doc(doc),), (), (), ()))
-  assert "on 3 of 3 task(s)" in readme   # its one line in results/README.md
+  assert "on 3 of 9 task(s)" in readme and "not measured: insert-2" in readme   # its one line in results/README.md
   other = "mujoco" if doc["backend"] != "mujoco" else "mjx"   # the same tasks on a second backend count once
   twice = Run.from_doc({**doc, "backend": other, "run_id": "ppo_other"})
   readme = markdown.results_readme(Results(Path("x"), (Run.from_doc(doc), twice), (), (), ()))
-  assert "on 3 of 3 task(s)" in readme and f"reacher-2 ({other})" in readme and f"reacher-2 ({doc['backend']})" in readme
+  assert "on 3 of 9 task(s)" in readme and f"reacher-2 ({other})" in readme and f"reacher-2 ({doc['backend']})" in readme
   paper_ppo = Run.from_doc(fake_run("ppo", seeds=6))   # the paper's protocol: not what learnability reads
   assert markdown.learnability_rows([paper_ppo]) == []
 
@@ -188,6 +189,29 @@ def test_the_study_time_sums_each_familys_program():
   [t] = views.study_times(runs)
   assert (t.backend, t.kind, t.families, t.wall_s, t.env_steps) == ("warp", "paper", ("reacher", "insert"), 400.0, 1.2e5)
   assert t.per_family[0] == ("reacher", 100.0, pytest.approx(600.0))   # 2 runs x 3 tasks x 1e4 steps / 100 s
+
+
+def test_the_study_time_is_judged_only_whole_and_throughput_from_the_training_speed_rows():
+  """details/speed.md's study line (issue #48): the 10-minute target judges only all three families at
+  their study budgets, each family names its card; the throughput target reads the fastest valid
+  parallel-protocol training point of `bench speed --train`, not the study's own small batch."""
+  from bench.report import markdown
+  runs = []
+  for family, steps in (("reacher", envs.FAMILIES["reacher"].study_env_steps), ("insert", envs.FAMILIES["insert"].study_env_steps),
+                        ("grasp", 2_000_000)):
+    doc = fake_run("a2c", family=family, backend="warp", run_id=f"a2c_{family}", timing={"wall_s": 100.0, "cards": ["NVIDIA H200"]},
+                   config={"protocol": "parallel", "num_envs": 64, "env_steps": steps})
+    runs.append(Run.from_doc(doc))
+  [t] = views.study_times(runs)
+  assert t.off_budget == ("grasp",) and not t.whole and t.cards == ("NVIDIA H200",) * 3
+  row = lambda per_s, **kw: {"backend": "warp", "family": "reacher", "algo": "a2c", "protocol": "parallel", "num_envs": 8192,
+                             "seeds": 5, "valid": True, "simulated_env_steps_per_s": per_s, "in_episode_env_steps_per_s": per_s, **kw}
+  docs = [{"mode": "train", "device": "NVIDIA H200", "rows": [row(2.5e7), row(9e9, valid=False), row(8e9, protocol="paper"),
+                                                             row(7e9, family="insert")]}]
+  [line] = markdown.study_lines(runs, docs)
+  assert "not judged (not the whole study)" in line and "grasp 100 s" in line and "not at its study budget" in line
+  assert "2.5e+07 at best (a2c, 5 seeds x 8192 envs, NVIDIA H200), met" in line
+  assert "not measured" in markdown.study_lines(runs, [])[0]
 
 
 def test_the_budget_has_flattened_when_the_best_paper_algorithms_curve_stops_rising():
