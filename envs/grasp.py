@@ -26,9 +26,9 @@ frame, local y between the sliding finger's axis and the fixed finger's) with th
 closed to within 1 mm of touching a ball pressed against the other finger, and the heading within
 the tolerance, on HOLD_STEPS control steps in a row (`success_steps`; the env counts them).
 
-At reset the arm points away from the ball (base angle uniform on [2pi/3, 4pi/3], other joints
-uniform on [-0.5, 0.5] rad), the gripper is open and the ball at rest at BALL_START: no start is
-held (the gripper is open), so none is inside the success region.
+At reset the arm points away from the ball, on one side of it (base angle uniform on START_BASE,
+[2pi/3, pi]; other joints uniform on [-0.5, 0.5] rad), the gripper is open and the ball at rest at
+BALL_START: no start is held (the gripper is open), so none is inside the success region.
 Extras: ball velocity (vx, vy), finger slide position and velocity; the observation's target and
 tip-to-target vector are the ball's.
 """
@@ -55,6 +55,11 @@ FINGER_GEAR = 1.0          # N at |ctrl| = 1
 HOLD_CLOSURE = 2 * (HALF_WIDTH - FINGER_RADIUS) - 2 * BALL_RADIUS - 0.001
 APPROACH_TOLERANCE = 35 / 180 * 3.141592653589793   # rad, either side of the radial direction
 HOLD_STEPS = 3             # control steps in a row the ball must be held
+# The base angle at reset, on one side of the ball only (revision 5; was [2pi/3, 4pi/3], both sides):
+# the gripper is not mirror-symmetric (one finger fixed, one sliding), so the approach that works
+# turning clockwise fails as its mirror image, and ppo seeds that learned the short way round from
+# both sides succeeded from one side only (0.56-0.65 plateaus; envs/README.md).
+START_BASE = (2 / 3 * 3.141592653589793, 3.141592653589793)   # rad
 
 
 @register_family("grasp")
@@ -69,8 +74,9 @@ class GraspSpec(TaskSpec):
   # 2: holding needs 9 mm of finger closure (was 5 mm, which no squeeze needed); 3: the ball must
   # lie between the fingers where they are, not where the open gripper's were; 4: the paper's task
   # (grasp the object, which is the target, at an appropriate angle, held 3 steps; no carrying),
-  # a wider mouth, a damped ball within easy reach, 0.3 N*m arm motors, 120 steps.
-  revision = 4
+  # a wider mouth, a damped ball within easy reach, 0.3 N*m arm motors, 120 steps; 5: starts on one
+  # side of the ball (START_BASE).
+  revision = 5
 
   @property
   def target(self):
@@ -105,7 +111,7 @@ class GraspSpec(TaskSpec):
 
   def initial_state(self, key):
     k0, k1 = jax.random.split(key)
-    base = jax.random.uniform(k0, (1,), minval=2 / 3 * jnp.pi, maxval=4 / 3 * jnp.pi)
+    base = jax.random.uniform(k0, (1,), minval=START_BASE[0], maxval=START_BASE[1])
     rest = jax.random.uniform(k1, (self.n_links - 1,), minval=-0.5, maxval=0.5)
     qpos = jnp.concatenate([base, rest, jnp.zeros(3)])
     return qpos, jnp.zeros(self.n_links + 3)

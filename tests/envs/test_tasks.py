@@ -138,7 +138,21 @@ def test_grasp_hold_needs_the_fingers_on_the_ball():
     mujoco.mj_step(model, data)
   assert HOLD_CLOSURE < data.qpos[2] < 0.03, data.qpos[2]                        # stalled on the ball
   assert bool(task.held(jnp.asarray(data.qpos)))
-  assert task.revision == 4
+  assert task.revision == 5
+
+
+def test_grasp_starts_on_one_side_of_the_ball():
+  """Revision 5: the arm starts pointing away from the ball on one side only (base angle on
+  [2pi/3, pi]), the side from which the short way round is clockwise, so that one approach serves
+  every start (the gripper is not mirror-symmetric; envs/README.md)."""
+  from envs.grasp import START_BASE
+  assert START_BASE == pytest.approx((2 / 3 * np.pi, np.pi))
+  for name in ("grasp-2", "grasp-4"):
+    task = envs.parse_task(name)
+    qpos, _ = jax.vmap(task.initial_state)(jax.random.split(jax.random.key(0), 2000))
+    base = np.asarray(qpos[:, 0])
+    assert base.min() >= START_BASE[0] and base.max() <= START_BASE[1]
+    assert base.min() < START_BASE[0] + 0.01 and base.max() > START_BASE[1] - 0.01   # the whole range drawn
 
 
 def test_a_ball_outside_the_closed_finger_is_not_held():
