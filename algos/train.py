@@ -56,7 +56,8 @@ class TrainState:
   update: jax.Array      # updates done so far
   failure: jax.Array     # per algorithm: first update (1-based) that went non-finite, 0 if none
   # parallel protocol: per task, its A * E worlds' env States and the return so far of the
-  # episode each is in; () under the paper's protocol, whose episodes start from reset.
+  # episode each is in, then (with share_world) one joint physics state per shared world, in
+  # `Trainer._world_groups` order; () under the paper's protocol, whose episodes start from reset.
   envs: Any = ()
 
 
@@ -84,7 +85,8 @@ class Trainer:
   # length. The same physics, to the bit without contacts on MuJoCo C; with contacts, to the
   # constraint solver's tolerance (one solve for all tasks' contacts), which a long run amplifies
   # as any change of float order does: runs record it (bench/run/train.py). A non-finite state in one
-  # task reaches its world's other tasks (envs/README.md; hence `_act`'s zero control). On an
+  # task reaches its world's other tasks (envs/README.md; hence `_act`'s zero control). Under the
+  # parallel protocol a world's tasks restart one at a time (`_segments`). On an
   # H200 with warp (the four algorithms, 20 seeds) it took 0.072 against 0.165 s per Reacher
   # update and 0.184 against 0.400 per Grasp update (results/speed/nvidia-h200/train_warp.json).
   # On 2 CPU cores with mjx (the four algorithms, 5 seeds; `bench speed --train --fuse-tasks
@@ -95,12 +97,6 @@ class Trainer:
   def __post_init__(self):
     if not self.algo_names or not self.task_names:
       raise ValueError("a trainer needs at least one algorithm and one task")
-    if self.config.protocol == "parallel" and self.share_world:
-      # A world's tasks restart at different steps, and a restart would re-initialise the
-      # joint physics of all of them; at the parallel protocol's batches one world per task
-      # keeps a GPU busy anyway (the shared world pays off at the paper's small batches).
-      raise ValueError("share_world (--share-world) steps a family as one world for the paper protocol; "
-                       "the parallel protocol steps each task's own worlds: drop one of the two")
     check_placement(self.backend, self.devices, self.config.seeds)   # before any env is built
     set_ = lambda k, v: object.__setattr__(self, k, v)
     set_("specs", tuple(envs.parse_task(t) for t in self.task_names))
@@ -129,7 +125,10 @@ class Trainer:
       worlds = ()
       if self.config.protocol == "parallel":   # a key of its own: the paper protocol's draws stay as they were
         k_envs = jax.random.split(jax.random.fold_in(k_run, 1), len(self.specs))
-        worlds = tuple(self._fresh(i, k_envs[i]) for i in range(len(self.specs)))
+        fresh = [self._fresh(i, k_envs[i]) for i in range(len(self.specs))]
+        worlds = (tuple((states, so_far) for states, so_far, _ in fresh)
+                  + tuple(jax.vmap(self.worlds[g].physics.init)(*self._joint_qv(g, [fresh[i][2] for i in g]))
+                          for g in self._world_groups()))
       return TrainState(params, opt_state, k_run, jnp.zeros((), jnp.int32), zeros, worlds)
     state = jax.jit(jax.vmap(one))(jax.random.split(key, self.config.seeds))
     if self.mesh is not None:
@@ -227,9 +226,26 @@ class Trainer:
 
   # --- the parallel protocol ---------------------------------------------------------------------
   def _fresh(self, i: int, key):
-    """Task i's A * E worlds at a fresh reset, and their episodes' returns so far (0)."""
+    """Task i's A * E worlds at a fresh reset: their States, their episodes' returns so far (0),
+    and the (qpos, qvel) they start from. A task of a shared world gets States without physics
+    (pipeline_state (), as SharedWorld.reset gives): its world's joint state holds that."""
     A, E = len(self.algos), self.config.num_envs
-    return jax.vmap(self.envs[i].reset)(jnp.tile(jax.random.split(key, E), A)), jnp.zeros(A * E)
+    keys = jnp.tile(jax.random.split(key, E), A)
+    spec = self.specs[i]
+    qpos, qvel = jax.vmap(spec.initial_state)(keys)
+    if i in self.envs:
+      states = jax.vmap(self.envs[i].reset)(keys)   # draws the same initial state from the same key
+    else:
+      states = jax.vmap(lambda q, v: envs.env.start(spec, (), q, v))(qpos, qvel)
+    return states, jnp.zeros(A * E), (qpos, qvel)
+
+  def _world_groups(self) -> list[tuple[int, ...]]:
+    """The groups of tasks stepped as one shared world, in the order their joint states are kept."""
+    return [g for g in self._groups() if g in self.worlds]
+
+  def _joint_qv(self, group: tuple[int, ...], qvs) -> tuple[jax.Array, jax.Array]:
+    """A shared world's [A * E, nq] qpos and qvel from its tasks' own, in the world's task order."""
+    return tuple(jnp.concatenate([qv[k] for qv in qvs], axis=-1) for k in (0, 1))
 
   def _segments(self, params, worlds, task_keys, training):
     """parallel: every task's A * E worlds advance unroll_length steps from where they stopped,
@@ -239,25 +255,47 @@ class Trainer:
     iteration limit). Returns per task (batches, logs) and the worlds to carry on from."""
     T, alive = self.config.unroll_length, self._alive(training)
     keys = jnp.stack([jax.random.split(k, T) for k in task_keys], axis=1)   # [steps, tasks]
+    n, groups = len(self.specs), self._world_groups()
+    shared = {i: g for g, tasks in enumerate(groups) for i in tasks}   # task -> its world's index
+    restart = lambda ended: lambda f, x: jnp.where(ended.reshape(ended.shape + (1,) * (x.ndim - 1)) > 0, f, x)
 
     def step(carry, keys):
-      new, outs = [], []
-      for i, (state, so_far) in enumerate(carry):
-        k_act, k_reset = jax.random.split(keys[i])
-        action = self._act(params, i, (state, alive), k_act)
-        nxt = jax.vmap(self.envs[i].step)(state, action)
-        _, out = self._record((state, alive), action, nxt)
-        so_far = so_far + nxt.reward
-        ended = jnp.maximum(nxt.done, nxt.metrics["nonfinite"])
-        out.update(end_obs=nxt.obs, ended=ended * alive, episode_return=so_far)
-        fresh, zero = self._fresh(i, k_reset)
-        restart = lambda f, n: jnp.where(ended.reshape(ended.shape + (1,) * (n.ndim - 1)) > 0, f, n)
-        new.append((jax.tree.map(restart, fresh, nxt), jnp.where(ended > 0, zero, so_far)))
+      per_task, joints = carry[:n], list(carry[n:])
+      k_act, k_reset = zip(*(jax.random.split(k) for k in keys))
+      actions = [self._act(params, i, (state, alive), k_act[i]) for i, (state, _) in enumerate(per_task)]
+      nxt = [None] * n
+      for i in range(n):
+        if i not in shared:
+          nxt[i] = jax.vmap(self.envs[i].step)(per_task[i][0], actions[i])
+      for g, tasks in enumerate(groups):
+        joints[g], states = jax.vmap(self.worlds[tasks].step)(
+            joints[g], tuple(per_task[i][0] for i in tasks), tuple(actions[i] for i in tasks))
+        for i, s in zip(tasks, states):
+          nxt[i] = s
+      new, outs, ended, fresh_qv = [], [], {}, {}
+      for i, (state, so_far) in enumerate(per_task):
+        _, out = self._record((state, alive), actions[i], nxt[i])
+        so_far = so_far + nxt[i].reward
+        ended[i] = jnp.maximum(nxt[i].done, nxt[i].metrics["nonfinite"])
+        out.update(end_obs=nxt[i].obs, ended=ended[i] * alive, episode_return=so_far)
+        fresh, zero, fresh_qv[i] = self._fresh(i, k_reset[i])
+        new.append((jax.tree.map(restart(ended[i]), fresh, nxt[i]), jnp.where(ended[i] > 0, zero, so_far)))
         outs.append(out)
-      return tuple(new), tuple(outs)
+      # A shared world restarts a task's slice of the joint state, the other tasks' slices as they
+      # are: the joint state is rebuilt from (qpos, qvel) in every world where some task ended
+      # (the rest of the physics state, the solver's warm start, starts afresh there).
+      for g, tasks in enumerate(groups):
+        physics = self.worlds[tasks].physics
+        now = [jax.vmap(physics.qpos)(joints[g]), jax.vmap(physics.qvel)(joints[g])]
+        own = [[x[:, q] for q, _ in self.worlds[tasks].slices] for x in now]
+        qvs = [tuple(restart(ended[i])(fresh_qv[i][k], own[k][j]) for k in (0, 1)) for j, i in enumerate(tasks)]
+        rebuilt = jax.vmap(physics.init)(*self._joint_qv(tasks, qvs))
+        any_ended = jnp.max(jnp.stack([ended[i] for i in tasks]), axis=0)
+        joints[g] = jax.tree.map(restart(any_ended), rebuilt, joints[g])
+      return tuple(new) + tuple(joints), tuple(outs)
 
     worlds, traj = jax.lax.scan(step, worlds, keys)
-    return [self._batches(traj[i], worlds[i][0].obs) for i in range(len(self.specs))], worlds
+    return [self._batches(traj[i], worlds[i][0].obs) for i in range(n)], worlds
 
   # --- from trajectories to batches and logs ----------------------------------------------------
   def _batches(self, traj: dict, last_obs) -> tuple[tuple[Batch, ...], tuple[dict, ...]]:

@@ -85,9 +85,9 @@ def main(args: argparse.Namespace) -> None:
   out = Path(args.out) / results.card_slug()
   if args.train:
     fuse_choices = parse_list(args.fuse_tasks, tuple(speed.FUSE), "--fuse-tasks choice")
-    if args.protocol == "parallel" and fuse_choices != ["off"]:
-      raise UsageError("--fuse-tasks applies to the paper protocol: the parallel one steps a family's tasks in one "
-                       "scan, each in worlds of its own; leave --fuse-tasks out")
+    if args.protocol == "parallel" and "on" in fuse_choices:
+      raise UsageError("--fuse-tasks on applies to the paper protocol: the parallel one always steps a family's "
+                       "tasks in one scan; choose from off, world")
     algo_names = parse_list(args.algo, tuple(algos.ALGOS), "algorithm")
     families = parse_list(args.families, tuple(envs.FAMILIES), "family")
     speed.training_files(backends, families, batches, fuse_choices, algo_names, args.seeds, args.updates,

@@ -47,8 +47,9 @@ def add_job_arguments(p: argparse.ArgumentParser, algo_default: str) -> None:
   p.add_argument("--seed", type=seed_int, default=0, help="the job's random key (default 0)")
   p.add_argument("--devices", type=positive_int, default=1, help="split the seeds over N local devices")
   p.add_argument("--share-world", action="store_true",
-                 help="step a family's tasks as one physics world: faster on a GPU at the paper's one "
-                      "episode per update (envs/world.py); contact tasks differ at the solver's tolerance")
+                 help="step a family's tasks as one physics world: on a GPU an update's steps cost their "
+                      "chain of kernels more than the worlds they hold (envs/world.py); either protocol; "
+                      "contact tasks differ at the solver's tolerance")
   p.add_argument("--resume", action="store_true", help="continue from each run's last checkpoint")
   p.add_argument("--checkpoint-dir", default=None,
                  help="where a checkpoint is kept after every chunk but the last (default: <runs>/../checkpoints)")

@@ -9,6 +9,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
+import envs
 from algos.config import Config
 from algos.train import Trainer
 
@@ -98,6 +99,30 @@ def test_tasks_stepped_in_one_scan_or_one_world_give_the_same_bits():
   for other in out[1:]:
     for x, y in zip(jax.tree.leaves((out[0][0].params, out[0][1])), jax.tree.leaves((other[0].params, other[1]))):
       np.testing.assert_array_equal(np.asarray(x), np.asarray(y))
+
+
+def test_a_shared_world_under_the_parallel_protocol_gives_the_same_bits():
+  """share_world under the parallel protocol: the envs of a world's tasks run on across updates and
+  restart one task at a time, each restart rebuilding that task's slice of the joint state and
+  leaving the others' as they are. On MuJoCo C without contacts (Reacher) that is each task's own
+  physics to the bit, so the run is the one of separate worlds: the same keys, resets and updates.
+  Four updates of 20 steps cross Reacher's 60-step time limit, so every env restarts at least once
+  (and the worlds' tasks end at different steps: a success ends one task's episode alone)."""
+  tasks = envs.family_tasks("reacher")
+  cfg = Config(seeds=1, num_envs=2, unroll_length=20, env_steps=2 * 20 * 4, chunk=4, protocol="parallel")
+  out = []
+  for share in (False, True):
+    trainer = Trainer(cfg, ("a2c",), tasks, backend="mujoco", share_world=share)
+    assert len(trainer.worlds) == share
+    out.append(trainer.run_chunk(trainer.init(jax.random.key(5))))
+  (separate, logs_a), (shared, logs_b) = out
+  assert float(np.asarray(logs_a[0]["tasks"][0]["episodes"]).sum()) >= 2   # restarts happened
+  for x, y in zip(jax.tree.leaves((separate.params, logs_a)), jax.tree.leaves((shared.params, logs_b))):
+    np.testing.assert_array_equal(np.asarray(x), np.asarray(y))
+  n = len(tasks)   # the envs' States too; the shared run keeps one joint physics state after them
+  assert len(shared.envs) == n + 1
+  for a, b in zip(separate.envs, shared.envs[:n]):
+    np.testing.assert_array_equal(np.asarray(a[0].obs), np.asarray(b[0].obs))
 
 
 def test_physics_gone_non_finite_after_an_episode_ends_reaches_no_gradient():

@@ -45,6 +45,7 @@ BAD = [
     (["speed", "--train", "--updates", "0"], "must be a positive integer"),
     (["speed", "--seeds", "2", "--together"], "--seeds, --together apply only with --train; leave them out"),
     (["speed", "--train", "--tasks", "reacher-2"], "--tasks applies without --train; leave it out"),
+    (["speed", "--train", "--protocol", "parallel", "--fuse-tasks", "on"], "choose from off, world"),
     (["train", "--tasks", ","], "names no task; valid tasks: reacher-2"),
     (["train", "--devices", "2", "--seeds", "3"], "--devices 2: this host has 1 cpu device(s); choose 1 to 1, "
                                                   "or start python with XLA_FLAGS=--xla_force_host_platform_device_count=2"),
