@@ -158,8 +158,8 @@ def test_training_speed_resume_measures_only_the_missing_algorithms(tmp_path, mo
 def test_training_speed_under_the_parallel_protocol_counts_unroll_steps_per_env(tmp_path):
   """`--protocol parallel`: --batch is envs per task and seed, each advancing unroll_length steps per
   update, so an update simulates E x 16 steps per task and seed (not the episode length), all of them
-  inside episodes (the envs restart by themselves); --fuse-tasks has nothing to choose there and is
-  refused."""
+  inside episodes (the envs restart by themselves); of --fuse-tasks, one world is a choice there
+  (a family's tasks as one physics world, restarting one task at a time) and "on" is refused."""
   argv = ["speed", "--train", "--backend", "mujoco", "--families", "reacher", "--batch", "2", "--updates", "2",
           "--algo", "a2c", "--out", str(tmp_path)]
   assert main(argv + ["--protocol", "parallel"]) == 0
@@ -169,7 +169,12 @@ def test_training_speed_under_the_parallel_protocol_counts_unroll_steps_per_env(
   # 2 updates x 2 envs x 16 steps x 3 tasks, every one inside an episode.
   assert row["in_episode_env_steps_per_s"] == pytest.approx(row["simulated_env_steps_per_s"])
   assert row["simulated_env_steps_per_s"] * row["seconds_per_update"] * 2 == pytest.approx(2 * 2 * 16 * 3)
-  assert main(argv + ["--protocol", "parallel", "--fuse-tasks", "world"]) == 2
+  assert main(argv + ["--protocol", "parallel", "--fuse-tasks", "on"]) == 2
+  assert main(argv + ["--protocol", "parallel", "--fuse-tasks", "world"]) == 0
+  rows = results.load_json(path, "speed")["rows"]
+  assert sorted((r["share_world"], r["valid"]) for r in rows) == [(False, True), (True, True)]
+  world = next(r for r in rows if r["share_world"])
+  assert world["simulated_env_steps_per_s"] * world["seconds_per_update"] * 2 == pytest.approx(2 * 2 * 16 * 3)
 
 
 def test_a_world_gone_non_finite_counts_once_and_invalidates_the_point(monkeypatch):
