@@ -48,7 +48,8 @@ class PPOConfig(Config):
   # The policy's std bounded by 1, the controls' half-range (algos/nets.py), so that an entropy
   # bonus cannot widen it past where the env's clipping hides it. Off by default for now: at
   # entropy_cost 0.03 it made grasp-2's policy a real one (its mean action succeeds as often as its
-  # samples) but not a more successful one (results/NOTES.md).
+  # samples) but not a more successful one, and on Grasp revision 5 it cost exploration (1 of 10
+  # grasp-2/3 seeds past 0.9 success in 490 CPU updates, against 7 of 10 unbounded; results/NOTES.md).
   bounded_std: bool = False
 
 

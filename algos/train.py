@@ -227,17 +227,16 @@ class Trainer:
   # --- the parallel protocol ---------------------------------------------------------------------
   def _fresh(self, i: int, key):
     """Task i's A * E worlds at a fresh reset: their States, their episodes' returns so far (0),
-    and the (qpos, qvel) they start from. A task of a shared world gets States without physics
-    (pipeline_state (), as SharedWorld.reset gives): its world's joint state holds that."""
+    and, for a task of a shared world, the (qpos, qvel) they start from (None for a task with an
+    env of its own, whose State holds its physics). A shared world's task gets States without
+    physics (pipeline_state (), as SharedWorld.reset gives): its world's joint state holds that."""
     A, E = len(self.algos), self.config.num_envs
     keys = jnp.tile(jax.random.split(key, E), A)
-    spec = self.specs[i]
-    qpos, qvel = jax.vmap(spec.initial_state)(keys)
     if i in self.envs:
-      states = jax.vmap(self.envs[i].reset)(keys)   # draws the same initial state from the same key
-    else:
-      states = jax.vmap(lambda q, v: envs.env.start(spec, (), q, v))(qpos, qvel)
-    return states, jnp.zeros(A * E), (qpos, qvel)
+      return jax.vmap(self.envs[i].reset)(keys), jnp.zeros(A * E), None
+    spec = self.specs[i]
+    qpos, qvel = jax.vmap(spec.initial_state)(keys)   # what the task's own env.reset draws from these keys
+    return jax.vmap(lambda q, v: envs.env.start(spec, (), q, v))(qpos, qvel), jnp.zeros(A * E), (qpos, qvel)
 
   def _world_groups(self) -> list[tuple[int, ...]]:
     """The groups of tasks stepped as one shared world, in the order their joint states are kept."""
