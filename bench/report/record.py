@@ -136,6 +136,12 @@ class Run:
                command=doc.get("command", ""), wall_s=(doc.get("timing") or {}).get("wall_s"),
                together=tuple((doc.get("timing") or {}).get("trained_together") or (doc["algo"],)))
 
+  @property
+  def program(self) -> str:
+    """The training program this run came from: its run id's last part, the job's hash, which the
+    algorithms trained together share (bench/run/train.py Job.run_id)."""
+    return self.run_id.rsplit("_", 1)[-1]
+
   # --- what the report calls it ----------------------------------------------------------------
   @property
   def label(self) -> str:

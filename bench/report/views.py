@@ -194,7 +194,7 @@ class StudyTime:
   backend: str          # the raw backend
   kind: str
   families: tuple[str, ...]
-  wall_s: float         # summed over the families' programs (families run one after another)
+  wall_s: float         # summed over the families' programs (programs run one after another)
   env_steps: float      # every transition of every run, task and seed
   per_family: tuple     # (family, wall_s, env steps/s)
   off_budget: tuple[str, ...] = ()   # families whose runs are not at their study budget
@@ -226,7 +226,12 @@ def study_times(runs) -> list[StudyTime]:
       per, off, cards = [], [], []
       for family, protocol in sorted(fams.items(), key=lambda kv: labels.family_order(kv[0])):
         group = {s.run for s in by_protocol(runs, backend, kind)[protocol].values() if s.run.family == family}
-        wall = max(r.wall_s for r in group)
+        # A family's algorithms may train in more than one program (ppo apart from the paper's four):
+        # the programs ran one after another, so their wall times add; one program's runs share one.
+        programs: dict = {}
+        for r in group:
+          programs[r.program] = max(programs.get(r.program, 0.0), r.wall_s or 0.0)
+        wall = sum(programs.values())
         steps = sum(c.total_steps for r in group for c in r.curves.values())
         per.append((family, wall, steps))
         off += [] if protocol.study_budget else [family]

@@ -189,6 +189,11 @@ def test_the_study_time_sums_each_familys_program():
   [t] = views.study_times(runs)
   assert (t.backend, t.kind, t.families, t.wall_s, t.env_steps) == ("warp", "paper", ("reacher", "insert"), 400.0, 1.2e5)
   assert t.per_family[0] == ("reacher", 100.0, pytest.approx(600.0))   # 2 runs x 3 tasks x 1e4 steps / 100 s
+  # ppo trained on Reacher in a program of its own (another job hash): its 50 s add to the family's.
+  doc = fake_run("ppo", family="reacher", backend="warp", run_id="ppo_reacher_other", timing={"wall_s": 50.0},
+                 episodes_per_task=3000)
+  [t] = views.study_times(runs + [Run.from_doc(doc)])
+  assert t.per_family[0][:2] == ("reacher", 150.0) and t.wall_s == 450.0
 
 
 def test_the_study_time_is_judged_only_whole_and_throughput_from_the_training_speed_rows():
