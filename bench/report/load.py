@@ -26,6 +26,15 @@ class LeftOut:
   def line(self) -> str:
     return f"`{self.file}`: {self.reason}"
 
+  @property
+  def kind(self) -> str:
+    """The reason in a few words, to count files by (this module words each reason)."""
+    for words, kind in ((" revision ", "of another task revision"), ("no longer defines", "of a task no longer defined"),
+                        ("non-finite before", "with nothing to score")):
+      if words in self.reason:
+        return kind
+    return "unreadable or damaged"
+
 
 @dataclasses.dataclass(frozen=True)
 class InProgress:
@@ -160,15 +169,20 @@ def load_checkpoints(root: Path) -> tuple[list[InProgress], list[LeftOut]]:
 
 
 def load(path: str | Path, say=True) -> Results:
-  """Everything the report reads under `path`; each file left out is said on stderr (once)."""
+  """Everything the report reads under `path`; the files left out are said on stderr (once)."""
   root = results_root(path)
   runs, left = load_runs(root)
   speed, left_speed = load_speed(root)
   running, left_ckpt = load_checkpoints(root)
   left_out = left + left_speed + left_ckpt
-  if say:
+  if say:   # each file that needs doing something about by name; runs of older revisions counted
+    stale = [x for x in left_out if x.kind == "of another task revision"]
     for x in left_out:
-      print(f"left out {x.file}: {x.reason}", file=sys.stderr)
+      if x not in stale:
+        print(f"left out {x.file}: {x.reason}", file=sys.stderr)
+    if stale:
+      print(f"left out {len(stale)} run file(s) made on another revision of their tasks "
+            "(details/provenance.md names each)", file=sys.stderr)
   return Results(root, tuple(runs), tuple(speed), tuple(running), tuple(left_out))
 
 

@@ -66,7 +66,7 @@ def results_readme(res: Results) -> str:
   if res.left_out:
     why = defaultdict(int)
     for x in res.left_out:
-      why[_left_out_kind(x.reason)] += 1
+      why[x.kind] += 1
     lines += [f"Left out: {', '.join(f'{n} file(s) {w}' for w, n in sorted(why.items()))} "
               "([provenance](details/provenance.md) names each and why).", ""]
   lines += claims_grid(runs)
@@ -127,15 +127,6 @@ def headline_table(runs) -> list[str]:
   protocols = "; ".join(f"`{b}` {k}: {_protocols(c)}" for (b, k), c in cells.items())
   return [f"## Final success ({title})", ""] + _table(["backend", "algorithm"] + tasks, rows)[:-1] + [
       "", f"Runs: {protocols}.", ""]
-
-
-def _left_out_kind(reason: str) -> str:
-  """A left-out file's reason in a few words, to count them by (load.py words each reason)."""
-  for words, kind in ((" revision ", "of another task revision"), ("no longer defines", "of a task no longer defined"),
-                      ("non-finite before", "with nothing to score")):
-    if words in reason:
-      return kind
-  return "unreadable or damaged"
 
 
 def claims_grid(runs) -> list[str]:

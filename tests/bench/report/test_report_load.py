@@ -22,6 +22,21 @@ def test_runs_of_another_task_revision_or_task_are_left_out_with_the_reason(tmp_
       "runs/old_grasp.json": ", ".join(f"grasp-{n} revision 1 (now {now})" for n in (2, 3, 4)).join(("made on ", ""))}
 
 
+def test_loading_names_each_file_to_act_on_and_counts_those_of_older_revisions(tmp_path, capsys):
+  """stderr on every report: a file of a task no longer defined by name; runs of older revisions, which
+  a results folder keeps by the dozen, in one line (provenance.md names each)."""
+  new = fake_run("a2c", family="grasp", run_id="new")
+  old = {k: v for k, v in new.items() if k != "task_revisions"}
+  for i in range(3):
+    write(tmp_path, f"old_{i}", {**old, "run_id": f"old{i}"})
+  write(tmp_path, "gone", {**new, "tasks": ["pusher-2"], "curves": {"pusher-2": new["curves"]["grasp-2"]}, "run_id": "gone"})
+  res = load.load(tmp_path)
+  err = capsys.readouterr().err.splitlines()
+  assert len(res.left_out) == 4 and [x.kind for x in res.left_out].count("of another task revision") == 3
+  assert err == ["left out runs/gone.json: made on pusher-2, which linkarm no longer defines",
+                 "left out 3 run file(s) made on another revision of their tasks (details/provenance.md names each)"]
+
+
 def test_a_run_whose_every_seed_diverged_at_once_is_left_out(tmp_path):
   dead = fake_run("distral-1col", seeds=2)
   for c in dead["curves"].values():
