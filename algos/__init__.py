@@ -54,7 +54,10 @@ _TAKES = {bool: "true or false", int: "an integer", float: "a number"}
 
 def _setting(spec: str, key: str, text: str, kind: type):
   """One override's value, parsed as JSON ("True" and "true" for a bool); refused here, with what
-  the field takes, where Config.from_dict (which also turns an int into a float) would refuse it."""
+  the field takes, where Config.from_dict (which also turns an int into a float) would refuse it.
+  A string field takes the text as it is (its choices are checked by the Config)."""
+  if kind is str:
+    return text
   try:
     value = json.loads(text.lower() if kind is bool else text)
   except json.JSONDecodeError:

@@ -51,6 +51,13 @@ class PPOConfig(Config):
   # samples) but not a more successful one, and on Grasp revision 5 it cost exploration (1 of 10
   # grasp-2/3 seeds past 0.9 success in 490 CPU updates, against 7 of 10 unbounded; results/NOTES.md).
   bounded_std: bool = False
+  # How the bonus moves over the run: "constant" at entropy_cost throughout; "linear" from
+  # entropy_cost at the first update down to 0 at the budget's end (RLlib's entropy_coeff_schedule),
+  # so that a bonus large enough to keep the gripper exploring does not keep widening the std once
+  # the task is learned. At a constant 0.05, grasp-4 (CPU, 5 seeds, 128 envs, 977 updates) reached
+  # 0.91 on one seed by a quarter of the run and fell to 0.05 by its end as the returns fell with it
+  # (results/NOTES.md).
+  entropy_schedule: str = setting("constant", choices=("constant", "linear"))
 
 
 def _masked_moments(x, mask):
@@ -126,20 +133,28 @@ class PPO(Algorithm):
     return {"obs": flat(batch.obs[:-1]), "actions": flat(batch.actions), "logp": flat(logp),
             "adv": flat(adv), "target": flat(target), "valid": flat(batch.valid)}
 
-  def task_loss(self, params, i, mb: dict):
+  def entropy_weight(self, done: jax.Array) -> jax.Array:
+    """The entropy bonus's weight after `done` of the run's updates (entropy_schedule)."""
     c = self.config
+    if c.entropy_schedule == "constant":
+      return jnp.asarray(c.entropy_cost, jnp.float32)
+    return c.entropy_cost * jnp.clip(1.0 - done / c.updates, 0.0, 1.0)
+
+  def task_loss(self, params, i, mb: dict, entropy_weight=None):
+    c = self.config
+    entropy_weight = c.entropy_cost if entropy_weight is None else entropy_weight
     mean, log_std = self.policy(params, i, mb["obs"])
     ratio = jnp.exp(nets.log_prob(mean, log_std, mb["actions"]) - mb["logp"])
     adv = core.normalized(mb["adv"], mb["valid"])
     surrogate = jnp.minimum(ratio * adv, jnp.clip(ratio, 1 - c.clip_epsilon, 1 + c.clip_epsilon) * adv)
     ent = nets.entropy(log_std)
-    policy = -core.masked_mean(surrogate + c.entropy_cost * ent, mb["valid"])
+    policy = -core.masked_mean(surrogate + entropy_weight * ent, mb["valid"])
     value = core.masked_mean((self.value(params, i, mb["obs"]) - mb["target"]) ** 2, mb["valid"])
     return policy + c.value_coef * value, (value, core.masked_mean(ent, mb["valid"]))
 
   def loss(self, params, batches):
     """The PPO loss of every task on its whole batch, at the behaviour parameters (ratio 1): what
-    one minibatch step of `update` descends, for a test or a single step."""
+    one minibatch step of `update` descends at the run's first update, for a test or a single step."""
     total, metrics = 0.0, {}
     for i, batch in enumerate(batches):
       loss, (value, ent) = self.task_loss(params, i, self.samples(params, i, batch))
@@ -152,11 +167,14 @@ class PPO(Algorithm):
     samples = tuple(self.samples(params, i, b) for i, b in enumerate(batches))
     params = self.with_stats(params, batches)
     optimizer = self.optimizer()
+    # The updates done so far, from Adam's step count: every update takes epochs x minibatches steps.
+    rows = min(c.minibatches, min(s["valid"].shape[0] for s in samples))
+    weight = self.entropy_weight(_adam_steps(opt_state) // (c.epochs * rows))
 
     def minibatch_step(carry, index):
       params, opt_state = carry
       def total(p):
-        terms = [self.task_loss(p, i, jax.tree.map(lambda x: x[idx], s))[0]
+        terms = [self.task_loss(p, i, jax.tree.map(lambda x: x[idx], s), weight)[0]
                  for i, (s, idx) in enumerate(zip(samples, index))]
         return sum(terms)
       loss, grads = jax.value_and_grad(total)(params)
@@ -176,6 +194,13 @@ class PPO(Algorithm):
 
     (params, opt_state), losses = jax.lax.scan(epoch, (params, opt_state), jax.random.split(key, c.epochs))
     return params, opt_state, losses.mean(), {}
+
+
+def _adam_steps(opt_state) -> jax.Array:
+  """The steps Adam has taken: its state's count (by type: the params' obs_stats hold counts too)."""
+  is_adam = lambda x: isinstance(x, optax.ScaleByAdamState)
+  [state] = [x for x in jax.tree.leaves(opt_state, is_leaf=is_adam) if is_adam(x)]
+  return state.count
 
 
 def _clip(grads, max_norm: float):

@@ -381,6 +381,32 @@ def test_ppo_has_its_own_entropy_bonus_and_ignores_the_common_one():
   np.testing.assert_allclose(common.loss(params, batches)[0], ppo.loss(params, batches)[0], rtol=1e-6)
 
 
+def test_a_linear_entropy_schedule_falls_from_entropy_cost_to_zero_over_the_runs_updates():
+  """ppo@entropy_schedule=linear: the bonus's weight is entropy_cost x (1 - done / updates), `done`
+  read from Adam's step count (epochs x minibatches steps per update), so an update after 5 of 10
+  descends the loss at half the cost: the same step as a constant ppo at entropy_cost / 2."""
+  import optax
+  cfg = Config(protocol="parallel", num_envs=3, unroll_length=7, env_steps=210, seeds=1)   # 10 updates
+  make = lambda spec: algos.make(spec, cfg, TASKS)
+  linear, constant = make("ppo@entropy_cost=0.05@entropy_schedule=linear"), make("ppo@entropy_cost=0.05")
+  assert linear.config.updates == 10
+  assert [float(linear.entropy_weight(jnp.asarray(d))) for d in (0, 5, 10, 12)] == pytest.approx([0.05, 0.025, 0.0, 0.0])
+  assert float(constant.entropy_weight(jnp.asarray(7))) == pytest.approx(0.05)
+  batches = tuple(fake_batch(t, jax.random.key(i + 1)) for i, t in enumerate(TASKS))
+  params = linear.init(jax.random.key(0))
+  opt_state = linear.optimizer().init(params)
+  step = lambda algo, state: algo.update(params, state, batches, jax.random.key(3))[0]
+  same = lambda a, b: jax.tree.map(lambda x, y: np.testing.assert_allclose(x, y, rtol=1e-6, atol=1e-7), a, b)
+  same(step(linear, opt_state), step(constant, opt_state))   # the first update: the full cost
+  rows = min(linear.config.minibatches, 7 * 3)   # T x E transitions per task, one per minibatch at most
+  is_adam = lambda x: isinstance(x, optax.ScaleByAdamState)
+  after_five = jax.tree.map(lambda x: x._replace(count=jnp.asarray(5 * linear.config.epochs * rows, jnp.int32))
+                            if is_adam(x) else x, opt_state, is_leaf=is_adam)
+  same(step(linear, after_five), step(make("ppo@entropy_cost=0.025"), after_five))
+  with pytest.raises(AssertionError):
+    same(step(linear, after_five), step(constant, after_five))
+
+
 def test_a_setting_added_since_runs_were_made_changes_only_the_ids_of_jobs_that_train_it():
   """ppo's entropy_cost (added 2026-12-23) and its minibatches (default 4 -> 32 on 2026-12-24): a
   study program with ppo gets a new run id at each, so the results and checkpoints of the ppo that
