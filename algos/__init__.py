@@ -93,7 +93,7 @@ def variant_name(name: str, overrides: dict, config: Config | None = None) -> st
     if isinstance(v, float):
       short = format(v, "g")
       return short if float(short) == v else repr(v)
-    return json.dumps(v)
+    return v if isinstance(v, str) else json.dumps(v)   # a string as typed (_setting takes it so)
   return name + "".join(f"@{k}={text(getattr(config, k))}" for k in cls.settings()
                         if k in overrides and getattr(config, k) != getattr(default, k))
 

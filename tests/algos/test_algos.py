@@ -390,6 +390,8 @@ def test_a_linear_entropy_schedule_falls_from_entropy_cost_to_zero_over_the_runs
   make = lambda spec: algos.make(spec, cfg, TASKS)
   linear, constant = make("ppo@entropy_cost=0.05@entropy_schedule=linear"), make("ppo@entropy_cost=0.05")
   assert linear.config.updates == 10
+  assert algos.variant_name("ppo", {"entropy_schedule": "linear"}) == "ppo@entropy_schedule=linear"   # as typed
+  assert algos.variant_name("ppo", {"entropy_schedule": "constant"}) == "ppo"
   assert [float(linear.entropy_weight(jnp.asarray(d))) for d in (0, 5, 10, 12)] == pytest.approx([0.05, 0.025, 0.0, 0.0])
   assert float(constant.entropy_weight(jnp.asarray(7))) == pytest.approx(0.05)
   batches = tuple(fake_batch(t, jax.random.key(i + 1)) for i, t in enumerate(TASKS))
