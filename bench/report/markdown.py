@@ -71,7 +71,11 @@ def results_readme(res: Results) -> str:
               "([provenance](details/provenance.md) names each and why).", ""]
   lines += claims_grid(runs)
   learn = learnability_rows(runs)
-  for label in dict.fromkeys(s.run.label for s in learn):   # the reference at its defaults first
+  met_tasks = lambda label: {s.task for s in learn if s.run.label == label and meets_bar(s)}
+  labels_in = list(dict.fromkeys(s.run.label for s in learn))   # the reference at its defaults first
+  # One screen: the reference as defined, and a variant of it only where it meets the bar on more
+  # tasks (details/learnability.md lists every one).
+  for label in [l for i, l in enumerate(labels_in) if i == 0 or len(met_tasks(l)) > len(met_tasks(labels_in[0]))]:
     rows = [s for s in learn if s.run.label == label]
     met = [s for s in rows if meets_bar(s)]
     # Counted in tasks, not rows (a task has a row per backend), out of all nine: a task without a
@@ -333,11 +337,14 @@ def learnability_rows(runs) -> list:
   """Per task, backend and learner: the single-task reference's (LEARNABILITY_ALGO) Scores under the
   parallel protocol, from its full run at its defaults that the bar can judge (at least BAR_SEEDS
   seeds, at most BAR_STEPS env steps) with the largest budget, then the most seeds (never chosen by
-  its outcome); and from the reference as it was before a setting was added or changed (labelled
-  so: ppo before its entropy_cost), at its defaults first."""
+  its outcome); and the same for each variant of it that changes only its own settings (ppo's
+  entropy_cost, entropy_schedule, ...: how a learner that solves a task is found) or is the
+  reference as it was before a setting was added or changed (labelled so), at its defaults first.
+  A change of a common setting (the learning rate) makes another learner, not the reference."""
   def reference(r):
-    added = set(added_settings(algos.ALGOS[r.algo].Config)) if r.algo in algos.ALGOS else set()
-    return r.at_defaults or (r.whole_family and set(r.settings_off_default) <= added)
+    cls = algos.ALGOS.get(r.algo)
+    allowed = set(added_settings(cls.Config)) | set(labels.own_settings(r.algo)) if cls else set()
+    return r.at_defaults or (r.whole_family and set(r.settings_off_default) <= allowed)
   def preferred(r):   # judgeable by the bar first, then the largest budget, the most seeds
     p = r.protocol
     return (not (p.seeds >= BAR_SEEDS and p.budget <= BAR_STEPS), -p.budget, -p.seeds, r.run_id)

@@ -148,21 +148,32 @@ def test_learnability_reads_env_steps_to_each_level_for_the_single_task_referenc
   assert markdown.learnability_rows([paper_ppo]) == []
 
 
-def test_learnability_keeps_the_reference_from_before_a_setting_apart_and_after_it():
+def test_learnability_lists_the_reference_its_own_variants_and_its_older_self_but_no_other_learner():
   """A ppo run from before its entropy_cost (the file lacks it) is its own learner, named so,
-  listed after today's ppo; a ppo run off its defaults otherwise (another learning rate) is none."""
+  listed after today's ppo, as is a ppo run off its defaults in its own settings (an entropy
+  schedule); a ppo run off its defaults in a common setting (another learning rate) is none.
+  results/README.md names the reference as defined, and a variant only where it meets the bar on
+  more tasks."""
   from bench.report import markdown
+  from bench.report.load import Results
   parallel = {"protocol": "parallel", "num_envs": 8, "env_steps": 2000}
   old = fake_run("ppo", seeds=6, config=parallel, run_id="old", level=0.2)
   del old["config"]["entropy_cost"]
   new = fake_run("ppo", seeds=6, config=parallel, run_id="new", level=0.9)
   other = fake_run("ppo", seeds=6, config={**parallel, "learning_rate": 0.1}, run_id="lr")
-  rows = markdown.learnability_rows([Run.from_doc(d) for d in (old, new, other)])
-  assert [(r.task, r.run.label) for r in rows[:2]] == [("reacher-2", "ppo"), ("reacher-2", "ppo (entropy_cost 0)")]
-  assert len(rows) == 6
-  from bench.report.load import Results
-  readme = markdown.results_readme(Results(Path("x"), tuple(Run.from_doc(d) for d in (old, new)), (), (), ()))
-  assert readme.index("`ppo` alone meets") < readme.index("`ppo (entropy_cost 0)` alone meets")
+  linear = fake_run("ppo", seeds=6, config={**parallel, "entropy_schedule": "linear"}, run_id="lin", level=0.95)
+  rows = markdown.learnability_rows([Run.from_doc(d) for d in (old, new, other, linear)])
+  assert [(r.task, r.run.label) for r in rows[:3]] == [("reacher-2", "ppo"), ("reacher-2", "ppo (entropy_cost 0)"),
+                                                       ("reacher-2", "ppo (entropy_schedule linear)")]
+  assert len(rows) == 9
+  readme = lambda *docs: markdown.results_readme(Results(Path("x"), tuple(Run.from_doc(d) for d in docs), (), (), ()))
+  text = readme(old, new)
+  assert "`ppo` alone meets" in text and "`ppo (entropy_cost 0)` alone meets" not in text
+  flat = {**fake_run("ppo", seeds=6, config=parallel, run_id="flat"), "run_id": "flat"}
+  for c in flat["curves"].values():
+    c["success"] = [[0.0] * len(c["episodes"])] * 6
+  text = readme(flat, linear)
+  assert text.index("`ppo` alone meets") < text.index("`ppo (entropy_schedule linear)` alone meets")
 
 
 def test_learnability_judges_the_largest_budget_within_the_bar_whatever_its_outcome():
