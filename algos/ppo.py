@@ -167,7 +167,8 @@ class PPO(Algorithm):
     samples = tuple(self.samples(params, i, b) for i, b in enumerate(batches))
     params = self.with_stats(params, batches)
     optimizer = self.optimizer()
-    # The updates done so far, from Adam's step count: every update takes epochs x minibatches steps.
+    # Minibatch steps per epoch: one minibatch of every task per step, so as many as the task with
+    # the fewest transitions allows. The updates done so far follow from Adam's step count.
     rows = min(c.minibatches, min(s["valid"].shape[0] for s in samples))
     weight = self.entropy_weight(_adam_steps(opt_state) // (c.epochs * rows))
 
@@ -188,7 +189,7 @@ class PPO(Algorithm):
       for i, s in enumerate(samples):   # every task its own shuffle, its own minibatch size
         n = s["valid"].shape[0]
         size = max(n // c.minibatches, 1)
-        perm = jax.random.permutation(jax.random.fold_in(k, i), n)[: size * min(c.minibatches, n)]
+        perm = jax.random.permutation(jax.random.fold_in(k, i), n)[: size * rows]
         index.append(perm.reshape(-1, size))
       return jax.lax.scan(minibatch_step, carry, tuple(index))
 

@@ -18,6 +18,9 @@ from bench.report.errors import NoResults, ReportError
 from bench.report.record import Run
 
 
+STALE_REVISION = "of another task revision"   # LeftOut.kind of a run made on an older task revision
+
+
 @dataclasses.dataclass(frozen=True)
 class LeftOut:
   file: str      # relative to the results folder: "runs/x.json", "checkpoints/y.npz"
@@ -29,7 +32,7 @@ class LeftOut:
   @property
   def kind(self) -> str:
     """The reason in a few words, to count files by (this module words each reason)."""
-    for words, kind in ((" revision ", "of another task revision"), ("no longer defines", "of a task no longer defined"),
+    for words, kind in ((" revision ", STALE_REVISION), ("no longer defines", "of a task no longer defined"),
                         ("non-finite before", "with nothing to score")):
       if words in self.reason:
         return kind
@@ -176,7 +179,7 @@ def load(path: str | Path, say=True) -> Results:
   running, left_ckpt = load_checkpoints(root)
   left_out = left + left_speed + left_ckpt
   if say:   # each file that needs doing something about by name; runs of older revisions counted
-    stale = [x for x in left_out if x.kind == "of another task revision"]
+    stale = [x for x in left_out if x.kind == STALE_REVISION]
     for x in left_out:
       if x not in stale:
         print(f"left out {x.file}: {x.reason}", file=sys.stderr)
