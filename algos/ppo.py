@@ -42,9 +42,12 @@ class PPOConfig(Config):
   # paper's algorithms read (0: the paper states none). Without it the gripper's exploration dies on
   # Grasp: the approach rewards an open finger, the policy's std shrinks, and closing is never
   # tried where it would pay (ppo on grasp-2, 2 CPU seeds: 0 success to 1e6 env steps at 0, 0.72 by
-  # 1.7e6 at 0.01; insert-2 1.00 / 1.00 against 1.00 / 0.15 at 6e5; results/NOTES.md). Runs before
-  # it ran at 0.
-  entropy_cost: float = setting(0.01, "[0, inf)", before=0.0)
+  # 1.7e6 at 0.01; results/NOTES.md). 0.03 with the linear schedule below: on the GPU (warp, H200, 5
+  # seeds, 512 envs, 2441 updates on Grasp, 611 on Reacher and Insert) it ended every Reacher and
+  # Insert task at 1.00 and Grasp at 0.98 / 0.80 / 0.80, where a constant 0.03 learned Grasp and lost
+  # it (0.61 / 0.14 / 0.03) and 0.05 or 0.1 with the schedule widened the std until seeds went
+  # non-finite (2 of 5 at 0.05, all 5 at 0.1). Runs before it ran at 0 (the field absent), then 0.01.
+  entropy_cost: float = setting(0.03, "[0, inf)", before=0.0)
   # The policy's std bounded by 1, the controls' half-range (algos/nets.py), so that an entropy
   # bonus cannot widen it past where the env's clipping hides it. Off by default for now: at
   # entropy_cost 0.03 it made grasp-2's policy a real one (its mean action succeeds as often as its
@@ -56,8 +59,8 @@ class PPOConfig(Config):
   # so that a bonus large enough to keep the gripper exploring does not keep widening the std once
   # the task is learned. At a constant 0.05, grasp-4 (CPU, 5 seeds, 128 envs, 977 updates) reached
   # 0.91 on one seed by a quarter of the run and fell to 0.05 by its end as the returns fell with it
-  # (results/NOTES.md).
-  entropy_schedule: str = setting("constant", choices=("constant", "linear"))
+  # (results/NOTES.md). Runs before it ran constant.
+  entropy_schedule: str = setting("linear", choices=("constant", "linear"), before="constant")
 
 
 def _masked_moments(x, mask):

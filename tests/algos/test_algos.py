@@ -369,29 +369,31 @@ def test_the_entropy_bonus_adds_minus_its_coefficient_times_the_mean_entropy_per
 
 
 def test_ppo_has_its_own_entropy_bonus_and_ignores_the_common_one():
-  """ppo's entropy_cost (0.01; Brax's name): each task's loss gains -c * its mean entropy; the
-  common entropy_coef, which the paper's algorithms read, leaves ppo's loss as it is."""
+  """ppo's entropy_cost (0.03; Brax's name): each task's loss gains -c * its mean entropy (at the
+  first update, where the linear schedule is at its full cost); the common entropy_coef, which the
+  paper's algorithms read, leaves ppo's loss as it is."""
   batches = tuple(fake_batch(t, jax.random.key(i + 1)) for i, t in enumerate(TASKS))
   ppo, plain = algos.make("ppo", Config(), TASKS), algos.make("ppo@entropy_cost=0", Config(), TASKS)
-  assert ppo.config.entropy_cost == 0.01 and plain.config.entropy_cost == 0.0
+  assert ppo.config.entropy_cost == 0.03 and plain.config.entropy_cost == 0.0
   params = ppo.init(jax.random.key(0))
   np.testing.assert_allclose(ppo.loss(params, batches)[0] - plain.loss(params, batches)[0],
-                             entropy_term(ppo, params, batches, 0.01), rtol=1e-4)
+                             entropy_term(ppo, params, batches, 0.03), rtol=1e-4)
   common = algos.make("ppo", Config(entropy_coef=0.3), TASKS)
   np.testing.assert_allclose(common.loss(params, batches)[0], ppo.loss(params, batches)[0], rtol=1e-6)
 
 
 def test_a_linear_entropy_schedule_falls_from_entropy_cost_to_zero_over_the_runs_updates():
-  """ppo@entropy_schedule=linear: the bonus's weight is entropy_cost x (1 - done / updates), `done`
+  """ppo's entropy_schedule=linear (its default): the bonus's weight is entropy_cost x (1 - done / updates), `done`
   read from Adam's step count (epochs x minibatches steps per update), so an update after 5 of 10
   descends the loss at half the cost: the same step as a constant ppo at entropy_cost / 2."""
   import optax
   cfg = Config(protocol="parallel", num_envs=3, unroll_length=7, env_steps=210, seeds=1)   # 10 updates
   make = lambda spec: algos.make(spec, cfg, TASKS)
-  linear, constant = make("ppo@entropy_cost=0.05@entropy_schedule=linear"), make("ppo@entropy_cost=0.05")
+  linear, constant = make("ppo@entropy_cost=0.05"), make("ppo@entropy_cost=0.05@entropy_schedule=constant")
   assert linear.config.updates == 10
-  assert algos.variant_name("ppo", {"entropy_schedule": "linear"}) == "ppo@entropy_schedule=linear"   # as typed
-  assert algos.variant_name("ppo", {"entropy_schedule": "constant"}) == "ppo"
+  assert linear.config.entropy_schedule == "linear"
+  assert algos.variant_name("ppo", {"entropy_schedule": "constant"}) == "ppo@entropy_schedule=constant"   # as typed
+  assert algos.variant_name("ppo", {"entropy_schedule": "linear"}) == "ppo"
   assert [float(linear.entropy_weight(jnp.asarray(d))) for d in (0, 5, 10, 12)] == pytest.approx([0.05, 0.025, 0.0, 0.0])
   assert float(constant.entropy_weight(jnp.asarray(7))) == pytest.approx(0.05)
   batches = tuple(fake_batch(t, jax.random.key(i + 1)) for i, t in enumerate(TASKS))
@@ -404,14 +406,15 @@ def test_a_linear_entropy_schedule_falls_from_entropy_cost_to_zero_over_the_runs
   is_adam = lambda x: isinstance(x, optax.ScaleByAdamState)
   after_five = jax.tree.map(lambda x: x._replace(count=jnp.asarray(5 * linear.config.epochs * rows, jnp.int32))
                             if is_adam(x) else x, opt_state, is_leaf=is_adam)
-  same(step(linear, after_five), step(make("ppo@entropy_cost=0.025"), after_five))
+  same(step(linear, after_five), step(make("ppo@entropy_cost=0.025@entropy_schedule=constant"), after_five))
   with pytest.raises(AssertionError):
     same(step(linear, after_five), step(constant, after_five))
 
 
 def test_a_setting_added_since_runs_were_made_changes_only_the_ids_of_jobs_that_train_it():
-  """ppo's entropy_cost (added 2026-12-23) and its minibatches (default 4 -> 32 on 2026-12-24): a
-  study program with ppo gets a new run id at each, so the results and checkpoints of the ppo that
+  """ppo's entropy_cost (added 2026-12-23 at 0.01, 0.03 since 2026-12-24), its minibatches (default
+  4 -> 32 on 2026-12-24) and its entropy_schedule (added 2026-12-24, linear by default since the
+  same day): a study program with ppo gets a new run id at each, so the results and checkpoints of the ppo that
   ran before neither resume nor count as finished; a program of the paper's four keeps its id (the
   ids below are those before each change)."""
   from bench.run.train import Job
@@ -420,8 +423,8 @@ def test_a_setting_added_since_runs_were_made_changes_only_the_ids_of_jobs_that_
   assert Job(parallel, algos.PAPER_ALGOS, tasks, "warp").run_id == "reacher_warp_full_adf0adbe"
   assert Job(Config(seeds=2, episodes=24, chunk=2), ("a2c",), ("reacher-2",), "mujoco").run_id == "reacher-2_mujoco_full_992777dc"
   with_ppo = Job(parallel, algos.PAPER_ALGOS + ("ppo",), tasks, "warp")
-  assert with_ppo.added_settings == {"ppo": {"entropy_cost": 0.01, "minibatches": 32}}
-  assert with_ppo.run_id not in ("reacher_warp_full_90be200e", "reacher_warp_full_2004e718")
+  assert with_ppo.added_settings == {"ppo": {"entropy_cost": 0.03, "minibatches": 32, "entropy_schedule": "linear"}}
+  assert with_ppo.run_id not in ("reacher_warp_full_90be200e", "reacher_warp_full_2004e718", "reacher_warp_full_630272b4")
 
 
 def test_distral_2col_starts_at_the_common_initial_std():

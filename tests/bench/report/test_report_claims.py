@@ -161,10 +161,10 @@ def test_learnability_lists_the_reference_its_own_variants_and_its_older_self_bu
   del old["config"]["entropy_cost"]
   new = fake_run("ppo", seeds=6, config=parallel, run_id="new", level=0.9)
   other = fake_run("ppo", seeds=6, config={**parallel, "learning_rate": 0.1}, run_id="lr")
-  linear = fake_run("ppo", seeds=6, config={**parallel, "entropy_schedule": "linear"}, run_id="lin", level=0.95)
-  rows = markdown.learnability_rows([Run.from_doc(d) for d in (old, new, other, linear)])
+  constant = fake_run("ppo", seeds=6, config={**parallel, "entropy_schedule": "constant"}, run_id="const", level=0.95)
+  rows = markdown.learnability_rows([Run.from_doc(d) for d in (old, new, other, constant)])
   assert [(r.task, r.run.label) for r in rows[:3]] == [("reacher-2", "ppo"), ("reacher-2", "ppo (entropy_cost 0)"),
-                                                       ("reacher-2", "ppo (entropy_schedule linear)")]
+                                                       ("reacher-2", "ppo (entropy_schedule constant)")]
   assert len(rows) == 9
   readme = lambda *docs: markdown.results_readme(Results(Path("x"), tuple(Run.from_doc(d) for d in docs), (), (), ()))
   text = readme(old, new)
@@ -172,8 +172,8 @@ def test_learnability_lists_the_reference_its_own_variants_and_its_older_self_bu
   flat = {**fake_run("ppo", seeds=6, config=parallel, run_id="flat"), "run_id": "flat"}
   for c in flat["curves"].values():
     c["success"] = [[0.0] * len(c["episodes"])] * 6
-  text = readme(flat, linear)
-  assert text.index("`ppo` alone meets") < text.index("`ppo (entropy_schedule linear)` alone meets")
+  text = readme(flat, constant)
+  assert text.index("`ppo` alone meets") < text.index("`ppo (entropy_schedule constant)` alone meets")
 
 
 def test_learnability_judges_the_largest_budget_within_the_bar_whatever_its_outcome():

@@ -106,11 +106,16 @@ def test_nulls_where_no_episode_ended_yet_are_no_non_finite_seed():
 
 
 def test_a_run_from_before_a_setting_existed_reads_at_the_value_it_ran_with():
-  """ppo's entropy_cost came after ppo runs were made: a file without it ran at 0, so it is
-  "ppo (entropy_cost 0)", not ppo at its defaults; a file of today's ppo is ppo."""
+  """ppo's entropy_cost and entropy_schedule came after ppo runs were made: a file without them ran
+  at 0 and constant, so it is "ppo (entropy_cost 0, entropy_schedule constant)", not ppo at its
+  defaults; a file of the old default (0.01, no schedule) is its own learner too; today's is ppo."""
   old = fake_run("ppo", config={"protocol": "parallel"})
-  del old["config"]["entropy_cost"]
+  del old["config"]["entropy_cost"], old["config"]["entropy_schedule"]
   run = Run.from_doc(old)
-  assert run.config["entropy_cost"] == 0.0 and run.label == "ppo (entropy_cost 0)" and not run.at_defaults
+  assert run.config["entropy_cost"] == 0.0 and run.config["entropy_schedule"] == "constant"
+  assert run.label == "ppo (entropy_cost 0, entropy_schedule constant)" and not run.at_defaults
+  at_001 = fake_run("ppo", config={"protocol": "parallel", "entropy_cost": 0.01})
+  del at_001["config"]["entropy_schedule"]
+  assert Run.from_doc(at_001).label == "ppo (entropy_cost 0.01, entropy_schedule constant)"
   now = Run.from_doc(fake_run("ppo", config={"protocol": "parallel"}))
-  assert now.config["entropy_cost"] == 0.01 and now.label == "ppo" and now.at_defaults
+  assert now.config["entropy_cost"] == 0.03 and now.label == "ppo" and now.at_defaults
