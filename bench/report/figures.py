@@ -1,11 +1,13 @@
 """results/plots/*.png from the run records and speed files.
 
 - curves_<family>_<backend>[suffix][_quick].png: the layout of the paper's Figs. 5-7: one column
-  per link count, reward (top) and success rate (bottom) against episodes, each seed smoothed over
+  per link count, reward (top) and success rate (bottom) against episodes (the paper's protocol) or
+  env steps per task and seed (the parallel protocol's budget), each seed smoothed over
   5% of the run, then the mean over seeds with a 95% band (normal approximation), one colour per
   algorithm; success panels span [0, 1]. suffix: Protocol.suffix() (none: the study's).
-- alpha_<family>_<backend>[suffix][_<s>seeds].png: an algorithm's success curves for each value of
-  its own swept setting (MT-AC's alpha), one figure per seed count where a family has two.
+- alpha_<family>_<backend>[suffix][_<s>seeds].png (<algo>-<field>_... for another setting): an
+  algorithm's success curves for each value of its own swept setting (MT-AC's alpha, ppo's
+  entropy_cost), one figure per seed count where a family has two.
 - backends_<algo>_<family>[suffix].png: one algorithm's success curves on every backend.
 - speed_<family>.png: env steps/s against batch size per backend (log-log), per card.
 - profiles.png: performance profiles (rliable): per backend and family, the fraction of seeds x
@@ -89,16 +91,27 @@ def _backend_file(run: Run) -> str:
   return run.backend + ("_world" if run.share_world else "")
 
 
+def _x_axis(run: Run, task: str) -> tuple[np.ndarray, str]:
+  """A curve's x values and their axis label. The paper's axis is episodes; the parallel protocol's
+  budget is env steps (per task and seed), and its algorithms end episodes at different rates, so
+  its curves are drawn against those."""
+  curve = run.curves[task]
+  if run.protocol.group()[0] == "parallel" and curve.steps is not None:
+    return curve.steps, "env steps per task and seed"
+  return curve.episodes, "episodes"
+
+
 def _success_row(lines, title: str, path: Path) -> Path:
-  """One panel per task of success-rate curves; lines = [(run, label, colour)]."""
+  """One panel per task of success-rate curves; lines = [(run, label, colour)] (of one protocol)."""
   tasks = _by_links({t for r, _, _ in lines for t in r.tasks})
   fig, axes = plt.subplots(1, len(tasks), figsize=(4.2 * len(tasks), 3.8), squeeze=False)
   for r, label, c in lines:
     for j, task in enumerate(tasks):
       axes[0, j].set_title(task)
-      axes[0, j].set_xlabel("episodes")
       if task in r.curves:
-        _band(axes[0, j], r.curves[task].episodes, _curve(r, task, "success"), label, c, "success")
+        x, x_label = _x_axis(r, task)
+        axes[0, j].set_xlabel(x_label)
+        _band(axes[0, j], x, _curve(r, task, "success"), label, c, "success")
   axes[0, 0].set_ylabel("success rate")
   axes[0, 0].legend(fontsize=8)
   fig.suptitle(f"{title}, {_seeds(r for r, _, _ in lines)} seeds, {BAND}")
@@ -130,9 +143,7 @@ def family_curves(runs: list[Run], out: Path) -> list[Path]:
       for j, task in enumerate(tasks):
         if task not in r.curves:
           continue
-        # The paper's axis is episodes; the parallel protocol's budget is env steps (per task and
-        # seed), and its algorithms end episodes at different rates, so it is drawn against those.
-        x = r.curves[task].steps if kind == "parallel" and r.curves[task].steps is not None else r.curves[task].episodes
+        x, x_label = _x_axis(r, task)
         for row, (key, _) in enumerate(METRICS):
           _band(axes[row, j], x, _curve(r, task, key), r.algo, colour(r.algo), key)
     for j, task in enumerate(tasks):
@@ -140,7 +151,7 @@ def family_curves(runs: list[Run], out: Path) -> list[Path]:
       for row, (_, label) in enumerate(METRICS):
         if j == 0:
           axes[row, j].set_ylabel(label)
-        axes[row, j].set_xlabel("env steps per task and seed" if kind == "parallel" else "episodes")
+        axes[row, j].set_xlabel(x_label)
         axes[row, j].grid(alpha=0.3)
     axes[0, 0].legend(fontsize=8)
     fig.suptitle(f"{family} on {group[0].backend_label}, "
