@@ -45,7 +45,7 @@ class PPOConfig(Config):
   # 1.7e6 at 0.01; results/NOTES.md). 0.03 with the linear schedule below: on the GPU (warp, H200, 5
   # seeds, 512 envs, 2441 updates on Grasp, 611 on Reacher and Insert) it ended every Reacher and
   # Insert task at 1.00 and Grasp at 0.98 / 0.80 / 0.80, where a constant 0.03 learned Grasp and lost
-  # it (0.61 / 0.14 / 0.03) and 0.05 or 0.1 with the schedule widened the std until seeds went
+  # it (0.66 / 0.15 / 0.03) and 0.05 or 0.1 with the schedule widened the std until seeds went
   # non-finite (2 of 5 at 0.05, all 5 at 0.1). Runs before it ran at 0 (the field absent), then 0.01.
   entropy_cost: float = setting(0.03, "[0, inf)", before=0.0)
   # The policy's std bounded by 1, the controls' half-range (algos/nets.py), so that an entropy

@@ -383,9 +383,9 @@ def test_ppo_has_its_own_entropy_bonus_and_ignores_the_common_one():
 
 
 def test_a_linear_entropy_schedule_falls_from_entropy_cost_to_zero_over_the_runs_updates():
-  """ppo's entropy_schedule=linear (its default): the bonus's weight is entropy_cost x (1 - done / updates), `done`
-  read from Adam's step count (epochs x minibatches steps per update), so an update after 5 of 10
-  descends the loss at half the cost: the same step as a constant ppo at entropy_cost / 2."""
+  """ppo's entropy_schedule=linear (its default): the bonus's weight is entropy_cost x (1 - done /
+  updates), `done` read from Adam's step count (epochs x minibatches steps per update), so an update
+  after 5 of 10 descends the loss at half the cost: the same step as a constant ppo at entropy_cost / 2."""
   import optax
   cfg = Config(protocol="parallel", num_envs=3, unroll_length=7, env_steps=210, seeds=1)   # 10 updates
   make = lambda spec: algos.make(spec, cfg, TASKS)
