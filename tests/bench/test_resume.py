@@ -31,6 +31,19 @@ def curves(out: Path) -> dict:
   return {p.name: json.loads(p.read_text())["curves"] for p in sorted(out.glob("*.json"))}
 
 
+def assert_same_curves_but_the_returns_last_place(a: dict, b: dict) -> None:
+  """Curves of one run made on different device counts: the same bits but in the returns, where
+  XLA's other batch size can move float32's last place (algos/train.py, `devices`), and the file's
+  rounding to 5 decimals can turn that into 1e-5 (one CI run: one return of 48, by 1e-5)."""
+  import numpy as np
+  strip = lambda c: {run: {t: {k: v for k, v in tc.items() if k != "return"} for t, tc in rc.items()} for run, rc in c.items()}
+  assert strip(a) == strip(b)
+  for run in a:
+    for task in a[run]:
+      np.testing.assert_allclose(np.array(a[run][task]["return"], float), np.array(b[run][task]["return"], float),
+                                 rtol=1e-6, atol=1.5e-5)
+
+
 def test_sigkill_then_resume_gives_the_same_curves(tmp_path):
   straight = tmp_path / "straight"
   proc = train(straight, "--resume")   # nothing to resume: a fresh run, and it says so
@@ -101,12 +114,14 @@ def test_sigkill_then_resume_gives_the_same_curves(tmp_path):
 
   # A checkpoint beside finished results (a newer run of the same id cut short, or a kill between
   # the results and the checkpoint's removal) is resumed, not taken for finished; here with the
-  # seeds split over 2 devices, which the run records per session (the same bits on this task).
+  # seeds split over 2 devices, which the run records per session (the same training; the returns
+  # to float32's last place).
   ckpt.write_bytes(written)
   proc = train(killed, "--checkpoint-dir", str(ckpts), "--resume", devices=2)
   out = proc.communicate(timeout=600)[0]
   assert proc.returncode == 0 and "resumed" in out and "finished already" not in out, out
-  assert curves(killed) == curves(straight) and not ckpt.exists()
+  assert_same_curves_but_the_returns_last_place(curves(killed), curves(straight))
+  assert not ckpt.exists()
   [timing] = [json.loads(p.read_text())["timing"] for p in killed.glob("*.json")]
   assert timing["session_devices"] == [1, 2] and timing["devices"] == 2
 
