@@ -48,12 +48,16 @@ class PPOConfig(Config):
   # it (0.66 / 0.15 / 0.03) and 0.05 or 0.1 with the schedule widened the std until seeds went
   # non-finite (2 of 5 at 0.05, all 5 at 0.1). Runs before it ran at 0 (the field absent), then 0.01.
   entropy_cost: float = setting(0.03, "[0, inf)", before=0.0)
-  # The policy's std bounded by 1, the controls' half-range (algos/nets.py), so that an entropy
-  # bonus cannot widen it past where the env's clipping hides it. Off by default for now: at
+  # The policy's std bounded (by 1, the controls' half-range, at log_std_cap 0; algos/nets.py), so that
+  # an entropy bonus cannot widen it past where the env's clipping hides it. Off by default for now: at
   # entropy_cost 0.03 it made grasp-2's policy a real one (its mean action succeeds as often as its
   # samples) but not a more successful one, and on Grasp revision 5 it cost exploration (1 of 10
   # grasp-2/3 seeds past 0.9 success in 490 CPU updates, against 7 of 10 unbounded; results/NOTES.md).
   bounded_std: bool = False
+  # Where bounded_std puts the bound (log_std <= log_std_cap; 0 is std 1). A cap past the clip (2:
+  # std 7.4) keeps a bang-bang exploration open while stopping the growth that took seeds non-finite
+  # at entropy_cost 0.05 and 0.1 (log_std 66-87, exp() overflowing float32; results/NOTES.md).
+  log_std_cap: float = setting(0.0, "[-5, 20]")
   # How the bonus moves over the run: "constant" at entropy_cost throughout; "linear" from
   # entropy_cost at the first update down to 0 at the budget's end (RLlib's entropy_coeff_schedule),
   # so that a bonus large enough to keep the gripper exploring does not keep widening the std once
@@ -61,6 +65,13 @@ class PPOConfig(Config):
   # 0.91 on one seed by a quarter of the run and fell to 0.05 by its end as the returns fell with it
   # (results/NOTES.md). Runs before it ran constant.
   entropy_schedule: str = setting("linear", choices=("constant", "linear"), before="constant")
+
+
+  def __post_init__(self):
+    super().__post_init__()
+    if self.log_std_cap != 0.0 and not self.bounded_std:
+      raise ValueError(f"log_std_cap={self.log_std_cap:g} bounds the std only with bounded_std=true "
+                       f"(e.g. ppo@bounded_std=true@log_std_cap={self.log_std_cap:g})")
 
 
 def _masked_moments(x, mask):
@@ -114,7 +125,7 @@ class PPO(Algorithm):
   # --- the policy and value ------------------------------------------------------------------
   @property
   def max_log_std(self):
-    return 0.0 if self.config.bounded_std else None
+    return self.config.log_std_cap if self.config.bounded_std else None
 
   def policy(self, params, i, obs):
     return self.actor_net(self.tasks[i]).apply(params["tasks"][i]["actor"], self.normalize(params, i, obs))

@@ -461,3 +461,10 @@ def test_a_bounded_std_starts_at_the_initial_std_stays_below_its_cap_and_can_fal
   assert (unbounded.apply(unbounded.init(jax.random.key(0), jnp.zeros(3)), jnp.zeros(3))[1] == -0.5).all()
   ppo = algos.make("ppo@bounded_std=true", Config(), TASKS)
   assert ppo.actor_net(TASKS[0]).max_log_std == 0.0 and algos.make("ppo", Config(), TASKS).actor_net(TASKS[0]).max_log_std is None
+  # ppo@bounded_std=true@log_std_cap=2: the cap where it says, the start at the initial std
+  capped = algos.make("ppo@bounded_std=true@log_std_cap=2", Config(), TASKS)
+  assert capped.actor_net(TASKS[0]).max_log_std == 2.0
+  _, log_std = capped.policy(capped.init(jax.random.key(0)), 0, jnp.zeros((1, TASKS[0].observation_size)))
+  np.testing.assert_allclose(log_std, Config().init_log_std, rtol=1e-5)
+  with pytest.raises(ValueError, match="bounds the std only with bounded_std=true"):
+    algos.make("ppo@log_std_cap=2", Config(), TASKS)
