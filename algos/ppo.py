@@ -57,7 +57,8 @@ class PPOConfig(Config):
   # Where bounded_std puts the bound (log_std <= log_std_cap; 0 is std 1). A cap past the clip (2:
   # std 7.4) is meant to keep a bang-bang exploration open while stopping the growth that took seeds
   # non-finite at entropy_cost 0.05 and 0.1 (log_std 66-87, exp() overflowing float32;
-  # results/NOTES.md); not yet measured.
+  # results/NOTES.md). On the CPU (grasp-3, 5 paired seeds, 977 updates) it kept the grasp on 1 seed
+  # against the default's 2: no better at that scale; the GPU's is to be measured.
   log_std_cap: float = setting(0.0, "[-5, 20]")
   # How the bonus moves over the run: "constant" at entropy_cost throughout; "linear" from
   # entropy_cost at the first update down to 0 at the budget's end (RLlib's entropy_coeff_schedule),
