@@ -68,7 +68,6 @@ class PPOConfig(Config):
   # (results/NOTES.md). Runs before it ran constant.
   entropy_schedule: str = setting("linear", choices=("constant", "linear"), before="constant")
 
-
   def __post_init__(self):
     super().__post_init__()
     if self.log_std_cap != 0.0 and not self.bounded_std:
