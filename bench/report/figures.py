@@ -146,12 +146,12 @@ def family_curves(runs: list[Run], out: Path) -> list[Path]:
         x, x_label = _x_axis(r, task)
         for row, (key, _) in enumerate(METRICS):
           _band(axes[row, j], x, _curve(r, task, key), r.algo, colour(r.algo), key)
+          axes[row, j].set_xlabel(x_label)
     for j, task in enumerate(tasks):
       axes[0, j].set_title(task)
       for row, (_, label) in enumerate(METRICS):
         if j == 0:
           axes[row, j].set_ylabel(label)
-        axes[row, j].set_xlabel(x_label)
         axes[row, j].grid(alpha=0.3)
     axes[0, 0].legend(fontsize=8)
     fig.suptitle(f"{family} on {group[0].backend_label}, "

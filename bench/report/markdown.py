@@ -71,18 +71,22 @@ def results_readme(res: Results) -> str:
               "([provenance](details/provenance.md) names each and why).", ""]
   lines += claims_grid(runs)
   learn = learnability_rows(runs)
-  met_tasks = lambda label: {s.task for s in learn if s.run.label == label and meets_bar(s)}
-  labels_in = list(dict.fromkeys(s.run.label for s in learn))   # the reference at its defaults first
-  # One screen: the reference as defined, and a variant of it only where it meets the bar on more
-  # tasks (details/learnability.md lists every one).
-  for label in [l for i, l in enumerate(labels_in) if i == 0 or len(met_tasks(l)) > len(met_tasks(labels_in[0]))]:
-    rows = [s for s in learn if s.run.label == label]
+  by_label = defaultdict(list)   # in learnability_rows' order: the reference at its defaults first
+  for s in learn:
+    by_label[s.run.label].append(s)
+  met_tasks = {label: {s.task for s in rows if meets_bar(s)} for label, rows in by_label.items()}
+  reference = next(iter(by_label), None)
+  for label, rows in by_label.items():
+    # One screen: the reference as defined, and a variant of it only where it meets the bar on more
+    # tasks (details/learnability.md lists every one).
+    if label != reference and len(met_tasks[label]) <= len(met_tasks[reference]):
+      continue
     met = [s for s in rows if meets_bar(s)]
     # Counted in tasks, not rows (a task has a row per backend), out of all nine: a task without a
     # row (its runs on an older revision, left out) is named, not dropped from the count.
     unmeasured = [t for t in envs.TASKS if t not in {s.task for s in rows}]
     lines += [f"Learnability ([details](details/learnability.md)): `{label}` alone meets the bar (final success "
-              f">= {BAR_MEAN:.2f}, CI >= {BAR_LO:.2f}) on {len({s.task for s in met})} of {len(envs.TASKS)} "
+              f">= {BAR_MEAN:.2f}, CI >= {BAR_LO:.2f}) on {len(met_tasks[label])} of {len(envs.TASKS)} "
               "task(s)" + (f": {', '.join(f'{s.task} ({s.run.backend_label})' for s in met)}" if met else "")
               + (f"; not measured: {', '.join(unmeasured)}" if unmeasured else "") + ".", ""]
   study = defaultdict(list)
