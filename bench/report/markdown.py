@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import re
 import sys
+import warnings
 from collections import defaultdict
 
 import numpy as np
@@ -387,9 +388,14 @@ def flattening_rows(runs) -> list[tuple]:
         best[key] = s
   rows = []
   for (task, backend, protocol), s in best.items():
-    curve = np.nanmean(s.run.curves[task].success, axis=0)
-    k = max(1, len(curve) // 10)
-    rows.append((task, backend, protocol, s.run.label, s.mean(), float(np.nanmean(curve[-k:]) - np.nanmean(curve[-2 * k:-k]))))
+    with warnings.catch_warnings():
+      # A point where no seed has a finite value (every seed frozen non-finite, or no episode ended
+      # yet in a short run's first points) stays NaN: nanmean says so with a warning, not an error.
+      warnings.simplefilter("ignore", RuntimeWarning)
+      curve = np.nanmean(s.run.curves[task].success, axis=0)
+      k = max(1, len(curve) // 10)
+      rise = float(np.nanmean(curve[-k:]) - np.nanmean(curve[-2 * k:-k]))
+    rows.append((task, backend, protocol, s.run.label, s.mean(), rise))
   return sorted(rows, key=lambda r: (envs.TASKS.index(r[0]) if r[0] in envs.TASKS else 99, r[1:3]))
 
 
@@ -401,11 +407,29 @@ def learnability(res: Results) -> str:
            "`env_steps_at`) from which its smoothed seed-mean success stays at 50% and at 90% ('-': it ends below), "
            f"and its final success. The bar: final success >= {BAR_MEAN:.2f} with the CI's lower end >= {BAR_LO:.2f}, "
            f"a budget of at most {BAR_STEPS:.0e} env steps per task, at least {BAR_SEEDS} seeds.", ""]
-  lines += _table(["task", "backend", "learner", "protocol", "env steps to 50%", "to 90%", "final success [95% CI]", "seeds",
+  # One screen: the reference as it is defined today gets a row per task and backend; its variants
+  # (other settings of its own, or its older defaults) one row each, a cell per task.
+  reference = [s for s in rows if s.run.label == LEARNABILITY_ALGO]
+  lines += _table(["task", "backend", "protocol", "env steps to 50%", "to 90%", "final success [95% CI]", "seeds",
                    "card", "bar met"],
-                  [[s.task, s.run.backend_label, s.run.label, s.run.protocol.describe(), fmt(s.reached(0.5, "steps")),
+                  [[s.task, s.run.backend_label, s.run.protocol.describe(), fmt(s.reached(0.5, "steps")),
                     fmt(s.reached(0.9, "steps")), format_ci(s.mean(), s.ci()), s.seeds, s.run.cards_label,
-                    "yes" if meets_bar(s) else "no"] for s in rows]) if rows else ["Not measured yet.", ""]
+                    "yes" if meets_bar(s) else "no"] for s in reference]) if reference else ["Not measured yet.", ""]
+  variants = defaultdict(dict)   # (learner, backend) -> task -> Scores, in learnability_rows' order
+  for s in rows:
+    if s.run.label != LEARNABILITY_ALGO:
+      variants[(s.run.label, s.run.backend_label)][s.task] = s
+  if variants:
+    tasks = _tasks({(None, s.task) for cells in variants.values() for s in cells.values()})
+    lines += ["## Its variants", "",
+              f"`{LEARNABILITY_ALGO}` with other settings of its own, or at its older defaults (how the reference was "
+              "found): final success [95% CI] per task, **bold** where it meets the bar; each cell's run is the one the "
+              "bar can judge with the largest budget (its protocol and card: [provenance](provenance.md)).", ""]
+    cell = lambda s: "-" if s is None else (f"**{format_ci(s.mean(), s.ci())}**" if meets_bar(s)
+                                             else format_ci(s.mean(), s.ci()))
+    lines += _table(["learner", "backend", *tasks],
+                    [[label, backend, *(cell(cells.get(t)) for t in tasks)]
+                     for (label, backend), cells in variants.items()])
   flat = flattening_rows(res.runs)
   lines += ["## Has the study's budget flattened?", "",
             "Per task and parallel-protocol run: of the paper's algorithms, the one with the highest final success, "

@@ -176,6 +176,29 @@ def test_learnability_lists_the_reference_its_own_variants_and_its_older_self_bu
   assert text.index("`ppo` alone meets") < text.index("`ppo (entropy_schedule constant)` alone meets")
 
 
+def test_learnability_page_gives_the_reference_a_row_per_task_and_each_variant_one_row():
+  """details/learnability.md on one screen: the reference at today's defaults in the per-task table,
+  each variant of it as one row of the grid below, a cell per task, bold where it meets the bar."""
+  from bench.report import markdown
+  from bench.report.load import Results
+  parallel = {"protocol": "parallel", "num_envs": 8, "env_steps": 2000}
+  new = fake_run("ppo", seeds=6, config=parallel, run_id="new", level=1.5)   # clipped: success 1 throughout
+  constant = fake_run("ppo", seeds=6, config={**parallel, "entropy_schedule": "constant"}, run_id="const", level=0.3)
+  strong = fake_run("ppo", seeds=6, config={**parallel, "entropy_cost": 0.05}, run_id="ent", level=1.5)
+  strong["curves"] = {"reacher-2": strong["curves"]["reacher-2"]}   # one task of three
+  strong["tasks"] = ["reacher-2"]
+  page = markdown.learnability(Results(Path("x"), tuple(Run.from_doc(d) for d in (new, constant, strong)), (), (), ()))
+  reference, grid = page.split("## Its variants")[0], page.split("## Its variants")[1].split("## Has")[0]
+  rows = [line for line in reference.splitlines() if line.startswith("| reacher-")]
+  assert [r.split(" | ")[0] for r in rows] == ["| reacher-2", "| reacher-3", "| reacher-4"]
+  assert all(r.endswith("| yes |") for r in rows)
+  [const_row] = [line for line in grid.splitlines() if line.startswith("| ppo (entropy_schedule constant) |")]
+  [ent_row] = [line for line in grid.splitlines() if line.startswith("| ppo (entropy_cost 0.05) |")]
+  assert const_row.count("**") == 0 and const_row.count(" [") == 3
+  cells = ent_row.split(" | ")[2:]
+  assert cells[0] == "**1.00 [1.00, 1.00]**" and cells[1:] == ["-", "- |"]
+
+
 def test_learnability_judges_the_largest_budget_within_the_bar_whatever_its_outcome():
   """Of the reference's runs on a task: the largest budget of at least 5 seeds and at most 5e7 env
   steps (the study's short run and a longer one: the longer), not the best-scoring run; a run
