@@ -92,8 +92,10 @@ def results_readme(res: Results) -> str:
               + (f"; not measured: {', '.join(unmeasured)}" if unmeasured else "") + ".", ""]
   study = defaultdict(list)
   for t in views.study_times(runs):
-    study[t.backend].append(f"the study ({t.kind} protocol) {t.wall_s:.0f} s of training"
-                            + (f" ({', '.join(t.off_budget)} not at the study budget)" if t.off_budget else ""))
+    gaps = [f"{', '.join(t.off_budget)} not at the study budget"] if t.off_budget else []
+    gaps += [f"{', '.join(missing)} not run"] if (missing := [f for f in envs.FAMILIES if f not in t.families]) else []
+    study[t.backend].append(f"the study ({t.setting}) {t.wall_s:.0f} s of training"
+                            + (f" ({'; '.join(gaps)})" if gaps else ""))
   speed = speed_tables.headline(list(res.speed), {b: ", ".join(v) for b, v in study.items()})
   if speed:
     lines += ["## Speed (each backend's fastest env steps/s; its study's training time)", ""] + speed + [""]
@@ -456,7 +458,7 @@ def study_lines(runs, speed_docs=()) -> list[str]:
                      + (", not at its study budget" if f in t.off_budget else "") + ")"
                      for (f, w, per_s), card in zip(t.per_family, t.cards))
     target = ("met" if t.wall_s <= views.STUDY_TARGET_S else "not met") if t.whole else "not judged (not the whole study)"
-    line = (f"- `{t.backend}`, {t.kind}: the study's {len(t.families)} famil{'y' if len(t.families) == 1 else 'ies'} "
+    line = (f"- `{t.backend}`, {t.setting}: the study's {len(t.families)} famil{'y' if len(t.families) == 1 else 'ies'} "
             f"in {t.wall_s:.0f} s of training ({fams}); at most {views.STUDY_TARGET_S:.0f} s for all three at their "
             f"budgets: {target}")
     if t.backend == backend_t and t.kind == "parallel":

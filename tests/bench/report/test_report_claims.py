@@ -230,6 +230,25 @@ def test_the_study_time_sums_each_familys_program():
   assert t.per_family[0][:2] == ("reacher", 150.0) and t.wall_s == 450.0
 
 
+def test_a_study_with_each_family_as_one_world_is_timed_apart_from_one_in_separate_worlds():
+  """Two studies on one backend, one in separate worlds and one with each family as one world, are two
+  wall times (each judged whole or not on its own), never one family's program picked from each;
+  the README's line names the families a study has not run."""
+  from bench.report import markdown
+  from bench.report.load import Results
+  runs = []
+  for family, world, wall in (("reacher", False, 100.0), ("insert", False, 300.0), ("reacher", True, 40.0)):
+    doc = fake_run("a2c", family=family, backend="warp", run_id=f"a2c_{family}_{world}", share_world=world,
+                   timing={"wall_s": wall}, episodes_per_task=envs.FAMILIES[family].study_episodes)
+    runs.append(Run.from_doc(doc))
+  separate, world = views.study_times(runs)
+  assert (separate.share_world, separate.families, separate.wall_s) == (False, ("reacher", "insert"), 400.0)
+  assert (world.share_world, world.families, world.wall_s, world.setting) == (True, ("reacher",), 40.0, "paper, one world")
+  text = markdown.results_readme(Results(Path("x"), tuple(runs), (), (), ()))
+  assert "the study (paper) 400 s of training (grasp not run)" in text
+  assert "the study (paper, one world) 40 s of training (insert, grasp not run)" in text
+
+
 def test_the_study_time_is_judged_only_whole_and_throughput_from_the_training_speed_rows():
   """details/speed.md's study line (issue #48): the 10-minute target judges only all three families at
   their study budgets, each family names its card; the throughput target reads the fastest valid
