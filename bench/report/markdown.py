@@ -92,10 +92,9 @@ def results_readme(res: Results) -> str:
               + (f"; not measured: {', '.join(unmeasured)}" if unmeasured else "") + ".", ""]
   study = defaultdict(list)
   for t in views.study_times(runs):
-    gaps = [f"{', '.join(t.off_budget)} not at the study budget"] if t.off_budget else []
-    gaps += [f"{', '.join(missing)} not run"] if (missing := [f for f in envs.FAMILIES if f not in t.families]) else []
+    missing = [f for f in envs.FAMILIES if f not in t.families]
     study[t.backend].append(f"the study ({t.setting}) {t.wall_s:.0f} s of training"
-                            + (f" ({'; '.join(gaps)})" if gaps else ""))
+                            + (f" ({', '.join(missing)} not run at the study budget)" if missing else ""))
   speed = speed_tables.headline(list(res.speed), {b: ", ".join(v) for b, v in study.items()})
   if speed:
     lines += ["## Speed (each backend's fastest env steps/s; its study's training time)", ""] + speed + [""]
@@ -448,15 +447,13 @@ def learnability(res: Results) -> str:
 # --- results/details/speed.md and provenance.md -----------------------------------------------------
 
 def study_lines(runs, speed_docs=()) -> list[str]:
-  """One line per backend and protocol kind: the study's wall time, per family with its card, against
+  """One line per backend, protocol kind and world setting: the study's wall time, per family with its card, against
   views.STUDY_TARGET_S; on the throughput target's backend, its best training throughput
   (`bench speed --train --protocol parallel`) against views.THROUGHPUT_TARGET, beside the study's own."""
   out = []
   backend_t, family_t, goal = views.THROUGHPUT_TARGET
   for t in views.study_times(runs):
-    fams = ", ".join(f"{f} {w:.0f} s ({per_s:.2g} env steps/s, {card}"
-                     + (", not at its study budget" if f in t.off_budget else "") + ")"
-                     for (f, w, per_s), card in zip(t.per_family, t.cards))
+    fams = ", ".join(f"{f} {w:.0f} s ({per_s:.2g} env steps/s, {card})" for (f, w, per_s), card in zip(t.per_family, t.cards))
     target = ("met" if t.wall_s <= views.STUDY_TARGET_S else "not met") if t.whole else "not judged (not the whole study)"
     line = (f"- `{t.backend}`, {t.setting}: the study's {len(t.families)} famil{'y' if len(t.families) == 1 else 'ies'} "
             f"in {t.wall_s:.0f} s of training ({fams}); at most {views.STUDY_TARGET_S:.0f} s for all three at their "

@@ -197,7 +197,6 @@ class StudyTime:
   wall_s: float         # summed over the families' programs (programs run one after another)
   env_steps: float      # every transition of every run, task and seed
   per_family: tuple     # (family, wall_s, env steps/s)
-  off_budget: tuple[str, ...] = ()   # families whose runs are not at their study budget
   cards: tuple[str, ...] = ()        # per family (per_family's order), the card(s) its program ran on
   share_world: bool = False          # each family's tasks stepped as one physics world
 
@@ -208,8 +207,8 @@ class StudyTime:
 
   @property
   def whole(self) -> bool:
-    """All three families, each at its study budget: a wall time the study's target can judge."""
-    return len(self.families) == 3 and not self.off_budget
+    """All three families (each at its study budget): a wall time the study's target can judge."""
+    return len(self.families) == 3
 
   @property
   def per_s(self) -> float:
@@ -218,19 +217,19 @@ class StudyTime:
 
 def study_times(runs) -> list[StudyTime]:
   """Per backend, protocol kind and world setting (separate worlds, or each family as one world: two
-  studies, each timed whole): the runs of the most faithful protocol of each family (each family's
-  algorithms train in one program, whose wall time every run file of it records), summed."""
+  studies, each timed whole): the runs of the most faithful protocol of each family at its study
+  budget (each family's algorithms train in one program, whose wall time every run file of it
+  records), summed. Runs at other budgets (ppo's learnability runs, a sweep) are not the study."""
   out = []
   for backend, kind, world in itertools.product(backends(runs), kinds(runs), (False, True)):
     fams: dict = {}
     for protocol, idx in by_protocol(runs, backend, kind).items():
       for s in idx.values():
-        if (s.run.family and s.run.wall_s is not None and protocol.share_world == world
-            and (kind != "paper" or protocol.study_budget)):
+        if s.run.family and s.run.wall_s is not None and protocol.share_world == world and protocol.study_budget:
           fams.setdefault(s.run.family, protocol)
     if not fams:
       continue
-    per, off, cards = [], [], []
+    per, cards = [], []
     for family, protocol in sorted(fams.items(), key=lambda kv: labels.family_order(kv[0])):
       group = {s.run for s in by_protocol(runs, backend, kind)[protocol].values() if s.run.family == family}
       # A family's algorithms may train in more than one program (ppo apart from the paper's four):
@@ -241,9 +240,8 @@ def study_times(runs) -> list[StudyTime]:
       wall = sum(programs.values())
       steps = sum(c.total_steps for r in group for c in r.curves.values())
       per.append((family, wall, steps))
-      off += [] if protocol.study_budget else [family]
       cards.append(" + ".join(sorted({r.cards_label for r in group})))
     out.append(StudyTime(backend, kind, tuple(f for f, _, _ in per), sum(w for _, w, _ in per),
                          sum(st for _, _, st in per), tuple((f, w, st / w if w else float("nan")) for f, w, st in per),
-                         tuple(off), tuple(cards), world))
+                         tuple(cards), world))
   return out

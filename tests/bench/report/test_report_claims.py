@@ -245,8 +245,8 @@ def test_a_study_with_each_family_as_one_world_is_timed_apart_from_one_in_separa
   assert (separate.share_world, separate.families, separate.wall_s) == (False, ("reacher", "insert"), 400.0)
   assert (world.share_world, world.families, world.wall_s, world.setting) == (True, ("reacher",), 40.0, "paper, one world")
   text = markdown.results_readme(Results(Path("x"), tuple(runs), (), (), ()))
-  assert "the study (paper) 400 s of training (grasp not run)" in text
-  assert "the study (paper, one world) 40 s of training (insert, grasp not run)" in text
+  assert "the study (paper) 400 s of training (grasp not run at the study budget)" in text
+  assert "the study (paper, one world) 40 s of training (insert, grasp not run at the study budget)" in text
 
 
 def test_the_study_time_is_judged_only_whole_and_throughput_from_the_training_speed_rows():
@@ -261,15 +261,20 @@ def test_the_study_time_is_judged_only_whole_and_throughput_from_the_training_sp
                    config={"protocol": "parallel", "num_envs": 64, "env_steps": steps})
     runs.append(Run.from_doc(doc))
   [t] = views.study_times(runs)
-  assert t.off_budget == ("grasp",) and not t.whole and t.cards == ("NVIDIA H200",) * 3
+  # Grasp's run is not at its study budget, so not the study's: two families, not judged.
+  assert t.families == ("reacher", "insert") and not t.whole and t.cards == ("NVIDIA H200",) * 2
   row = lambda per_s, **kw: {"backend": "warp", "family": "reacher", "algo": "a2c", "protocol": "parallel", "num_envs": 8192,
                              "seeds": 5, "valid": True, "simulated_env_steps_per_s": per_s, "in_episode_env_steps_per_s": per_s, **kw}
   docs = [{"mode": "train", "device": "NVIDIA H200", "rows": [row(2.5e7), row(9e9, valid=False), row(8e9, protocol="paper"),
                                                              row(7e9, family="insert")]}]
   [line] = markdown.study_lines(runs, docs)
-  assert "not judged (not the whole study)" in line and "grasp 100 s" in line and "not at its study budget" in line
+  assert "not judged (not the whole study)" in line and "the study's 2 families in 200 s" in line and "grasp" not in line
   assert "2.5e+07 at best (a2c, 5 seeds x 8192 envs, NVIDIA H200), met" in line
   assert "not measured" in markdown.study_lines(runs, [])[0]
+  at_budget = fake_run("a2c", family="grasp", backend="warp", run_id="a2c_grasp_full", timing={"wall_s": 100.0},
+                       config={"protocol": "parallel", "num_envs": 64, "env_steps": envs.FAMILIES["grasp"].study_env_steps})
+  [line] = markdown.study_lines(runs + [Run.from_doc(at_budget)], docs)
+  assert "the study's 3 families in 300 s" in line and "budgets: met" in line
 
 
 def test_the_budget_has_flattened_when_the_best_paper_algorithms_curve_stops_rising():
