@@ -46,6 +46,18 @@ def _tasks(cells) -> list[str]:
   return [t for t in envs.TASKS if t in present] + sorted(present - set(envs.TASKS))
 
 
+def _tasks_on(scores) -> str:
+  """"reacher-2, insert-2 (warp, warp (one world)); grasp-2 (warp)": the tasks of `scores`, grouped by
+  the backends they are on, in first-seen order."""
+  backends: dict = {}
+  for s in scores:
+    backends.setdefault(s.task, []).append(s.run.backend_label)
+  groups: dict = {}
+  for task, on in backends.items():
+    groups.setdefault(", ".join(on), []).append(task)
+  return "; ".join(f"{', '.join(tasks)} ({on})" for on, tasks in groups.items())
+
+
 def _name(algo: str) -> str:
   return algo + (" (reference)" if labels.is_reference(algo.split(" ", 1)[0]) else "")
 
@@ -88,7 +100,7 @@ def results_readme(res: Results) -> str:
     unmeasured = [t for t in envs.TASKS if t not in {s.task for s in rows}]
     lines += [f"Learnability ([details](details/learnability.md)): `{label}` alone meets the bar (final success "
               f">= {BAR_MEAN:.2f}, CI >= {BAR_LO:.2f}) on {len(met_tasks[label])} of {len(envs.TASKS)} "
-              "task(s)" + (f": {', '.join(f'{s.task} ({s.run.backend_label})' for s in met)}" if met else "")
+              "task(s)" + (f": {_tasks_on(met)}" if met else "")
               + (f"; not measured: {', '.join(unmeasured)}" if unmeasured else "") + ".", ""]
   study = defaultdict(list)
   for t in views.study_times(runs):

@@ -143,7 +143,8 @@ def test_learnability_reads_env_steps_to_each_level_for_the_single_task_referenc
   other = "mujoco" if doc["backend"] != "mujoco" else "mjx"   # the same tasks on a second backend count once
   twice = Run.from_doc({**doc, "backend": other, "run_id": "ppo_other"})
   readme = markdown.results_readme(Results(Path("x"), (Run.from_doc(doc), twice), (), (), ()))
-  assert "on 3 of 9 task(s)" in readme and f"reacher-2 ({other})" in readme and f"reacher-2 ({doc['backend']})" in readme
+  # grouped by the backends each task meets the bar on
+  assert f"on 3 of 9 task(s): reacher-2, reacher-3, reacher-4 ({doc['backend']}, {other});" in readme
   paper_ppo = Run.from_doc(fake_run("ppo", seeds=6))   # the paper's protocol: not what learnability reads
   assert markdown.learnability_rows([paper_ppo]) == []
 
