@@ -22,6 +22,8 @@ import dataclasses
 import time
 from pathlib import Path
 
+import jax
+
 from bench.measure import speed
 from bench.report import build, load
 from bench.run import results
@@ -49,6 +51,11 @@ def run(config: StudyConfig, jobs: list[Job], started: float | None = None) -> N
   report and the plots. `started`: when the command began (perf_counter), for the closing line."""
   started = time.perf_counter() if started is None else started
   root = Path(config.root)
+  if not config.quick and jax.default_backend() == "cpu":
+    # Not refused (a long CPU run is legitimate, and resumable), but said before hours go by.
+    print(f"note: JAX finds no GPU here, so the full study on {config.backend} runs on the CPU, which takes "
+          "hours per family (the progress bar's estimate says how many); `--quick` is the CPU version (minutes), "
+          "and `--resume` continues a stopped run.")
   run_train.refuse_to_start_over([run_train.checkpoint_path(job, root / "runs", config.checkpoint_dir)
                                   for job in jobs], config.resume)
   if config.speed:

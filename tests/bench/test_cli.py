@@ -198,3 +198,15 @@ def test_run_refuses_to_start_over_a_cut_short_run_before_anything_runs(capsys, 
   code, err = run(["run", "--quick", "--backend", "mujoco", "--results", str(tmp_path)], capsys)
   assert code == 2 and "holds a run cut short: pass --resume" in err, err
   assert sorted(p.name for p in tmp_path.rglob("*")) == ["checkpoints", "x.npz"]
+
+
+def test_a_full_study_on_a_cpu_says_so_before_it_trains(capsys, tmp_path, monkeypatch):
+  """`bench run` without --quick where JAX has no GPU: a note (hours per family; --quick, --resume)
+  before the first family trains; --quick gets none."""
+  from bench.run import train
+  monkeypatch.setattr(train, "train", lambda *a, **k: sys.exit(3))   # stop where training would start
+  for quick, noted in (([], True), (["--quick"], False)):
+    with pytest.raises(SystemExit):
+      main(["run", "--backend", "mujoco", "--families", "reacher", "--no-speed", "--results", str(tmp_path), *quick])
+    out = capsys.readouterr().out
+    assert ("JAX finds no GPU here" in out and "--quick" in out and "--resume" in out) == noted, out
