@@ -43,6 +43,10 @@ class Part:
   hi: float
   state: str     # "borne out", "contradicted", "within noise"
   note: str
+  # Within noise: the seeds at which it would settle if its estimate stayed (stats.seeds_to_settle),
+  # and which way (True: borne out, the estimate on the claim's side); None otherwise.
+  settle_seeds: int | None = None
+  settles_for: bool | None = None
 
   def text(self) -> str:
     return f"{self.label}: {self.estimate:+.2f} [{self.lo:+.2f}, {self.hi:+.2f}] ({self.state}{self.note})"
@@ -60,8 +64,20 @@ class Outcome:
     """The verdict with its count of unsettled parts: "not settled (3 of 9 within noise)"."""
     if self.verdict == UNSETTLED and self.parts:
       noisy = sum(p.state == "within noise" for p in self.parts)
-      return f"{UNSETTLED} ({noisy} of {len(self.parts)} within noise)"
+      seeds = self.seeds_to_settle
+      return (f"{UNSETTLED} ({noisy} of {len(self.parts)} within noise"
+              + (f"; about {seeds} seeds would settle it at these estimates" if seeds else "") + ")")
     return self.verdict
+
+  @property
+  def seeds_to_settle(self) -> int | None:
+    """A projection for a claim not settled: one part against it settles it as "does not hold" (the
+    fewest seeds of those), else it holds once every part is borne out (the most seeds of them)."""
+    noisy = [p for p in self.parts if p.state == "within noise"]
+    if self.verdict != UNSETTLED or not noisy or any(p.settle_seeds is None for p in noisy):
+      return None
+    against = [p.settle_seeds for p in noisy if not p.settles_for]
+    return min(against) if against else max(p.settle_seeds for p in noisy)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -93,13 +109,19 @@ def judge_parts(parts) -> tuple[tuple[Part, ...], str]:
     state = ("borne out" if lo > floor and settles else "contradicted" if hi_k < floor and settles_k
              else "within noise")
     note = "" if kind == "greater" else f", margin {kind[1]:.2g}"
+    seeds = toward = None
+    if state == "within noise":
+      toward = est > floor   # borne out with more seeds at 95%; against it, at the claim's Bonferroni level
+      seeds = stats.seeds_to_settle(n, est, lo if toward else hi_k, floor, 0.05 if toward else 0.05 / k)
     if lo > floor and not settles:
       note += f"; its 95% CI is on the claim's side, but {n} seed(s) cannot resolve 95%"
     elif hi_k < floor and not settles_k:
       note += f"; against it, but {n} seed(s) cannot resolve the {1 - 0.05 / k:.1%} that {k} comparison(s) need"
     elif hi < floor <= hi_k:
       note += f"; against it at 95% but not at the {1 - 0.05 / k:.1%} that {k} comparisons need"
-    out.append(Part(label, est, lo, hi, state, note))
+    if seeds is not None:
+      note += f"; about {seeds} seeds would settle it at this estimate"
+    out.append(Part(label, est, lo, hi, state, note, seeds, toward))
   states = [p.state for p in out]
   verdict = FAILS if "contradicted" in states else HOLDS if all(s == "borne out" for s in states) else UNSETTLED
   return tuple(out), verdict

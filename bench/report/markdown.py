@@ -553,7 +553,12 @@ METHOD = (
     "of normal data); the scores of one seed across algorithms are resampled together, since they drew the same "
     "random numbers (runs that record no code version predate that and are resampled on their own). Claims about "
     "levels compare means. Each claim is judged per backend and protocol kind, on the most faithful protocol "
-    "(episodes per update, budget, seeds, separate worlds) that has every run it needs.")
+    "(episodes per update, budget, seeds, separate worlds) that has every run it needs. \"About N seeds would "
+    "settle it\" is a projection, not a measurement: the seeds at which a comparison within noise would leave "
+    "the noise if its estimate stayed and its interval narrowed as 1/sqrt(seeds); for a claim, the fewest at "
+    "which one comparison against it settles it as not holding, else the most that all comparisons for it "
+    "need (`stats.seeds_to_settle`). Seeds are vmapped: on a GPU more of them lengthen an update far less than "
+    "more updates do (results/NOTES.md).")
 
 
 def reproduction(res: Results) -> str:

@@ -128,6 +128,18 @@ def contrast_ci(terms, seed: int = 0, alpha: float = 0.05) -> tuple[float, float
   return est, lo, hi
 
 
+def seeds_to_settle(n: int, estimate: float, bound: float, floor: float, alpha: float) -> int | None:
+  """A projection, not a measurement: the seeds at which a comparison now within noise would settle if
+  its estimate stayed where it is and its interval narrowed as 1/sqrt(seeds): `bound` is the end of its
+  (1 - alpha) interval on the floor's side, `floor` what that end must pass (0, or minus the margin).
+  At least the seeds that can resolve 1 - alpha at all (`resolves`); None at an estimate on the floor."""
+  gap, half = abs(estimate - floor), abs(estimate - bound)
+  if gap == 0:
+    return None
+  least = next(m for m in range(1, 64) if resolves(m, alpha))
+  return max(least, n + 1 if half <= gap else int(np.ceil(n * (half / gap) ** 2 - 1e-9)))   # not one more for a float's last place
+
+
 def smallest_sample(terms) -> int:
   """The fewest seeds of any term of a contrast: the size its intervals are expanded for."""
   return min(len(np.asarray(t[1])) for t in terms)

@@ -71,3 +71,26 @@ def test_kendall_tau_and_its_interval():
   noisy = [(rng.normal(0.5, 0.3, 5), None) for _ in range(3)]
   tau, lo, hi = stats.kendall_tau_ci(noisy, apart)
   assert lo < tau < hi or lo <= tau <= hi and lo < hi
+
+
+def test_seeds_to_settle_projects_the_interval_narrowing_as_one_over_root_seeds():
+  """By hand: at 20 seeds an estimate 0.05 whose CI reaches -0.05 (half-width 0.1 toward the floor 0)
+  leaves the noise at 20 * (0.1 / 0.05)^2 = 80 seeds; one at -0.03 whose upper end is 0.02 at
+  20 * (0.05 / 0.03)^2 = 55.6, so 56; an estimate on the floor never; and never fewer seeds than can
+  resolve the level at all (6 for 95%)."""
+  assert stats.seeds_to_settle(20, 0.05, -0.05, 0.0, 0.05) == 80
+  assert stats.seeds_to_settle(20, -0.03, 0.02, 0.0, 0.05) == 56
+  assert stats.seeds_to_settle(20, 0.0, -0.1, 0.0, 0.05) is None
+  assert stats.seeds_to_settle(3, 0.5, 0.4, 0.0, 0.05) == 6                  # on its side, too few seeds
+  assert stats.seeds_to_settle(20, -0.02, -0.08, -0.05, 0.05) == 80   # "about equal", margin 0.05: (0.06 / 0.03)^2
+
+
+def test_a_claims_seeds_to_settle_is_the_fewest_against_it_else_the_most_for_it():
+  from bench.report import claims
+  part = lambda seeds, toward, state="within noise": claims.Part("x", 0.0, 0.0, 0.0, state, "", seeds, toward)
+  unsettled = lambda *parts: claims.Outcome(claims.UNSETTLED, parts=parts)
+  assert unsettled(part(80, True), part(56, False), part(30, False)).seeds_to_settle == 30
+  assert unsettled(part(80, True), part(23, True), part(None, None, "borne out")).seeds_to_settle == 80
+  assert unsettled(part(80, True), part(None, False)).seeds_to_settle is None
+  assert "about 80 seeds would settle it" in unsettled(part(80, True)).short
+  assert claims.Outcome(claims.HOLDS, parts=(part(None, None, "borne out"),)).seeds_to_settle is None
