@@ -137,7 +137,8 @@ def seeds_to_settle(n: int, estimate: float, bound: float, floor: float, alpha: 
   if gap == 0:
     return None
   least = next(m for m in range(1, 64) if resolves(m, alpha))
-  return max(least, n + 1 if half <= gap else int(np.ceil(n * (half / gap) ** 2 - 1e-9)))   # not one more for a float's last place
+  # (The 1e-9: a ratio of exactly 2 must not round up to one seed more in its float's last place.)
+  return max(least, n + 1 if half <= gap else int(np.ceil(n * (half / gap) ** 2 - 1e-9)))
 
 
 def smallest_sample(terms) -> int:
