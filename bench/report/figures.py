@@ -96,7 +96,7 @@ def _x_axis(run: Run, task: str) -> tuple[np.ndarray, str]:
   budget is env steps (per task and seed), and its algorithms end episodes at different rates, so
   its curves are drawn against those."""
   curve = run.curves[task]
-  if run.protocol.group()[0] == "parallel" and curve.steps is not None:
+  if run.protocol.kind == "parallel" and curve.steps is not None:
     return curve.steps, "env steps per task and seed"
   return curve.episodes, "episodes"
 

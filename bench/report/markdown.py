@@ -459,8 +459,8 @@ def learnability(res: Results) -> str:
 # --- results/details/speed.md and provenance.md -----------------------------------------------------
 
 def study_lines(runs, speed_docs=()) -> list[str]:
-  """One line per backend, protocol kind and world setting: the study's wall time, per family with its card, against
-  views.STUDY_TARGET_S; on the throughput target's backend, its best training throughput
+  """One line per backend, protocol kind and world setting: the study's wall time, per family with its
+  card, against views.STUDY_TARGET_S; on the throughput target's backend, its best training throughput
   (`bench speed --train --protocol parallel`) against views.THROUGHPUT_TARGET, beside the study's own."""
   out = []
   backend_t, family_t, goal = views.THROUGHPUT_TARGET

@@ -221,9 +221,10 @@ def study_times(runs) -> list[StudyTime]:
   budget (each family's algorithms train in one program, whose wall time every run file of it
   records), summed. Runs at other budgets (ppo's learnability runs, a sweep) are not the study."""
   out = []
-  for backend, kind, world in itertools.product(backends(runs), kinds(runs), (False, True)):
+  indexes = {(b, k): by_protocol(runs, b, k) for b, k in itertools.product(backends(runs), kinds(runs))}
+  for (backend, kind), world in itertools.product(indexes, (False, True)):
     fams: dict = {}
-    for protocol, idx in by_protocol(runs, backend, kind).items():
+    for protocol, idx in indexes[(backend, kind)].items():
       for s in idx.values():
         if s.run.family and s.run.wall_s is not None and protocol.share_world == world and protocol.study_budget:
           fams.setdefault(s.run.family, protocol)
@@ -231,7 +232,7 @@ def study_times(runs) -> list[StudyTime]:
       continue
     per, cards = [], []
     for family, protocol in sorted(fams.items(), key=lambda kv: labels.family_order(kv[0])):
-      group = {s.run for s in by_protocol(runs, backend, kind)[protocol].values() if s.run.family == family}
+      group = {s.run for s in indexes[(backend, kind)][protocol].values() if s.run.family == family}
       # A family's algorithms may train in more than one program (ppo apart from the paper's four):
       # the programs ran one after another, so their wall times add; one program's runs share one.
       programs: dict = {}
