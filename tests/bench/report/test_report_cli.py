@@ -149,6 +149,15 @@ def test_readme_headline_is_spliced_between_its_markers(root, tmp_path_factory):
   assert readme.read_bytes() == once
 
 
+def test_readme_headline_is_of_mujoco_else_of_the_backend_with_the_most_cells(tmp_path):
+  from bench.report.load import load
+  study(tmp_path, {"mtac": 0.9}, backend="mjx", episodes_per_task=3000)
+  study(tmp_path, {"mtac": 0.9, "a2c": 0.4}, backend="warp", episodes_per_task=3000)
+  assert "on `warp`" in markdown.readme_headline(load(tmp_path, say=False))   # 6 cells against mjx's 3
+  study(tmp_path, {"a2c": 0.4}, backend="mujoco", episodes_per_task=3000)
+  assert "on `mujoco`" in markdown.readme_headline(load(tmp_path, say=False))
+
+
 def test_the_committed_report_fits_its_budgets():
   """README.md at most 6 KB, results/README.md one screen (80 lines), its first code block the two
   commands .ci/run executes."""
