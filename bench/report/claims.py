@@ -58,16 +58,19 @@ class Outcome:
   levels: str = ""              # the levels measured, in a few words
   parts: tuple[Part, ...] = ()
   detail: str = ""              # why, where no part says it
+  basis: str = "success"        # the score its parts compare (`basis`): "success" or "return"
 
   @property
   def short(self) -> str:
-    """The verdict with its count of unsettled parts: "not settled (3 of 9 within noise)"."""
+    """The verdict with its count of unsettled parts, and the score compared where it is not final
+    success: "not settled (3 of 9 within noise)", "holds (on final return)"."""
+    on = "" if self.basis == "success" else f" on final {self.basis}"
     if self.verdict == UNSETTLED and self.parts:
       noisy = sum(p.state == "within noise" for p in self.parts)
       seeds = self.seeds_to_settle
-      return (f"{UNSETTLED} ({noisy} of {len(self.parts)} within noise"
+      return (f"{UNSETTLED} ({noisy} of {len(self.parts)} within noise{on}"
               + (f"; about {seeds} seeds would settle it at these estimates" if seeds else "") + ")")
-    return self.verdict
+    return self.verdict + (f" ({on.strip()})" if on and self.parts else "")
 
   @property
   def seeds_to_settle(self) -> int | None:
@@ -127,9 +130,9 @@ def judge_parts(parts) -> tuple[tuple[Part, ...], str]:
   return tuple(out), verdict
 
 
-def _outcome(levels: str, parts) -> Outcome:
+def _outcome(levels: str, parts, basis: str = "success") -> Outcome:
   judged, verdict = judge_parts(parts)
-  return Outcome(verdict, levels, judged)
+  return Outcome(verdict, levels, judged, basis=basis)
 
 
 def _fmt(s, score="success") -> str:
@@ -253,7 +256,7 @@ def no_negative_transfer(get, family) -> Outcome:
          f"final return, since no algorithm's final success reaches {SUCCESS_FLOOR:.0%} on any {family.capitalize()} task")
   levels = f"({why}) " + "; ".join(f"{family}-{n}: " + ", ".join(
       f"{NAMES[a].replace('Distral_', '')} {_fmt(s, score)}" for a, s in zip(algos_, v)) for n, v in g.items())
-  return _outcome(levels, parts)
+  return _outcome(levels, parts, score)
 
 
 # The claims, in the paper's order (its Figs. 5-7 and their text).

@@ -83,7 +83,10 @@ def test_grasp_is_judged_on_return_when_no_algorithm_succeeds():
   runs = [Run.from_doc(fake_run(a, level=0.0, family="grasp", ret=r, run_id=a)) for a, r in rets.items()]
   out = verdicts(runs)["grasp-transfer"].outcome
   assert "final return" in out.levels and out.verdict == claims.HOLDS
+  assert out.short == "holds (on final return)"   # the one-screen tables say what was compared
   assert 15 < out.parts[2].estimate < 25   # grasp-4 MT-AC minus A2C, about +20
+  learned = [Run.from_doc(fake_run(a, level=0.5, family="grasp", run_id=a)) for a in rets]
+  assert "return" not in verdicts(learned)["grasp-transfer"].outcome.short
 
 
 def test_a_claim_compares_runs_of_one_protocol_the_most_faithful_first():
