@@ -426,10 +426,13 @@ def learnability(res: Results) -> str:
   # One screen: the reference as it is defined today gets a row per task and backend; its variants
   # (other settings of its own, or its older defaults) one row each, a cell per task.
   reference = [s for s in rows if s.run.label == LEARNABILITY_ALGO]
-  lines += _table(["task", "backend", "protocol", "env steps to 50%", "to 90%", "final success [95% CI]", "seeds",
-                   "card", "bar met"],
+  # Seeds at the bar's level, counted: where a learner either finds a task or never does (ppo on
+  # Grasp), the count says what the seed mean and its wide CI blur.
+  lines += _table(["task", "backend", "protocol", "env steps to 50%", "to 90%", "final success [95% CI]",
+                   f"seeds >= {BAR_MEAN:.2f}", "card", "bar met"],
                   [[s.task, s.run.backend_label, s.run.protocol.describe(), fmt(s.reached(0.5, "steps")),
-                    fmt(s.reached(0.9, "steps")), format_ci(s.mean(), s.ci()), s.seeds, s.run.cards_label,
+                    fmt(s.reached(0.9, "steps")), format_ci(s.mean(), s.ci()),
+                    f"{int((s.final_success >= BAR_MEAN).sum())} of {s.seeds}", s.run.cards_label,
                     "yes" if meets_bar(s) else "no"] for s in reference]) if reference else ["Not measured yet.", ""]
   variants = defaultdict(dict)   # (learner, backend) -> task -> Scores, in learnability_rows' order
   for s in rows:

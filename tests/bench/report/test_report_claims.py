@@ -191,11 +191,13 @@ def test_learnability_page_gives_the_reference_a_row_per_task_and_each_variant_o
   strong = fake_run("ppo", seeds=6, config={**parallel, "entropy_cost": 0.05}, run_id="ent", level=1.5)
   strong["curves"] = {"reacher-2": strong["curves"]["reacher-2"]}   # one task of three
   strong["tasks"] = ["reacher-2"]
+  new["curves"]["reacher-3"]["success"] = [[1.0] * 20] * 2 + [[0.0] * 20] * 4   # 2 seeds find it, 4 never
   page = markdown.learnability(Results(Path("x"), tuple(Run.from_doc(d) for d in (new, constant, strong)), (), (), ()))
   reference, grid = page.split("## Its variants")[0], page.split("## Its variants")[1].split("## Has")[0]
   rows = [line for line in reference.splitlines() if line.startswith("| reacher-")]
   assert [r.split(" | ")[0] for r in rows] == ["| reacher-2", "| reacher-3", "| reacher-4"]
-  assert all(r.endswith("| yes |") for r in rows)
+  assert [r.endswith("| yes |") for r in rows] == [True, False, True]
+  assert [r.split(" | ")[6] for r in rows] == ["6 of 6", "2 of 6", "6 of 6"]   # seeds at the bar's 0.90
   [const_row] = [line for line in grid.splitlines() if line.startswith("| ppo (entropy_schedule constant) |")]
   [ent_row] = [line for line in grid.splitlines() if line.startswith("| ppo (entropy_cost 0.05) |")]
   assert const_row.count("**") == 0 and const_row.count(" [") == 3
