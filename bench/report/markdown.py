@@ -105,9 +105,8 @@ def results_readme(res: Results) -> str:
               + (f"; not measured: {', '.join(unmeasured)}" if unmeasured else "") + ".", ""]
   study = defaultdict(list)
   for t in views.study_times(runs):
-    missing = [f for f in envs.FAMILIES if f not in t.families]
     study[t.backend].append(f"the study ({t.setting}) {t.wall_s:.0f} s of training"
-                            + (f" ({', '.join(missing)} not run at the study budget)" if missing else ""))
+                            + (f" ({', '.join(t.missing)} not run at the study budget)" if t.missing else ""))
   speed = speed_tables.headline(list(res.speed), {b: ", ".join(v) for b, v in study.items()})
   if speed:
     lines += ["## Speed (each backend's fastest env steps/s; its study's training time)", ""] + speed + [""]
@@ -181,11 +180,11 @@ def readme_headline(res: Results) -> str:
   most (algorithm, task) cells (the first of a tie), under the parallel protocol where it has runs,
   else the paper's."""
   runs = res.runs
+  present = views.backends(runs, label=True)
   # The study's protocol (parallel, `bench run`'s default) where it has runs, else the paper's.
   tables = {b: next(((k, c) for k in ("parallel", "paper") if (c := views.headline(runs, b, k))), ("paper", {}))
-            for b in views.backends(runs, label=True)}
-  backend = (HEADLINE_BACKEND if HEADLINE_BACKEND in tables else
-             max(tables, key=lambda b: len(tables[b][1]), default=None))
+            for b in ([HEADLINE_BACKEND] if HEADLINE_BACKEND in present else present)}
+  backend = max(tables, key=lambda b: len(tables[b][1]), default=None)
   kind, cells = tables.get(backend, ("paper", {}))
   if not cells:
     return "No full runs yet.\n"

@@ -10,6 +10,7 @@ from collections import defaultdict
 
 import numpy as np
 
+import envs
 from bench.report import claims as claims_lib
 from bench.report import labels, stats
 from bench.report.protocol import Protocol
@@ -206,9 +207,14 @@ class StudyTime:
     return self.kind + (", one world" if self.share_world else "")
 
   @property
+  def missing(self) -> list[str]:
+    """The families with no run at their study budget, in envs.FAMILIES' order."""
+    return [f for f in envs.FAMILIES if f not in self.families]
+
+  @property
   def whole(self) -> bool:
-    """All three families (each at its study budget): a wall time the study's target can judge."""
-    return len(self.families) == 3
+    """Every family (each at its study budget): a wall time the study's target can judge."""
+    return not self.missing
 
   @property
   def per_s(self) -> float:
