@@ -17,7 +17,7 @@ import json
 import typing
 
 from algos.base import ALGOS, Algorithm, Batch
-from algos.config import Config
+from algos.config import PARALLEL_NUM_ENVS, Config
 from envs.plugins import import_all
 
 # Every module of algos/ is imported, which registers the algorithms it defines (in this order
@@ -103,10 +103,16 @@ def slug(spec: str) -> str:
   return spec.replace("@", "-").replace("=", "")
 
 
+def study_num_envs(spec: str) -> int:
+  """The parallel protocol's envs per task and seed that the study (`bench run` without --num-envs)
+  trains this algorithm, or variant, at: its class's own study batch, else the study's."""
+  return ALGOS[spec.split("@")[0]].study_num_envs or PARALLEL_NUM_ENVS
+
+
 def make(spec: str, config: Config | dict, tasks) -> Algorithm:
   name, _ = parse_variant(spec)
   return ALGOS[name](variant_config(spec, config), tuple(tasks))
 
 
 __all__ = ["ALGOS", "PAPER_ALGOS", "REFERENCE_ALGOS", "Algorithm", "Batch", "Config", "make", "parse_variant",
-           "slug", "variant_config", "variant_name"]
+           "slug", "study_num_envs", "variant_config", "variant_name"]

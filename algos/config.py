@@ -21,6 +21,12 @@ import typing
 
 _NEVER = object()
 
+# The parallel protocol's envs per task and seed when --num-envs is not given: with 20 seeds and four
+# algorithms, 64 envs make a batch of 5120 worlds per task, which keeps a GPU busy while each update
+# stays short (its time is unroll_length sequential steps). An algorithm may declare its own
+# (Algorithm.study_num_envs: ppo's); algos.study_num_envs says which one an algorithm runs at.
+PARALLEL_NUM_ENVS = 64
+
 
 def setting(default, interval: str | None = None, choices: tuple | None = None, before=_NEVER):
   """A config field with its valid values declared beside it: `interval` in the usual notation,

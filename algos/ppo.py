@@ -87,6 +87,13 @@ def _masked_moments(x, mask):
 class PPO(Algorithm):
   Config = PPOConfig
   shares_across_tasks = False
+  # Its epochs of minibatch steps are 128 Adam steps in sequence per update (4 x 32), which on the
+  # GPU cost more than the update's rollout: in the one-world study's program at 64 envs, 0.056 to
+  # 0.085 s of each update against the paper's four's 0.018 to 0.029 s alone (H200, results/NOTES.md),
+  # about 920 s of that study's 1589. At 512 envs the same env steps take 8 times fewer updates, each
+  # minibatch 8 times larger, as PPO is usually run (Brax's default is 2048 envs); at 512 it solved
+  # every Reacher and Insert task (5e6 env steps) and Grasp (2e7) on the GPU (details/learnability.md).
+  study_num_envs = 512
   # GAE replaces the n-step window, and PPO normalises advantages per minibatch always: neither
   # n_step nor normalize_advantages is among its settings; its entropy bonus is its own (entropy_cost).
   common_settings = ("gamma", "init_log_std", "learning_rate", "reward_scaling")

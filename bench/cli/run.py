@@ -35,6 +35,18 @@ def study_algorithms(protocol: str) -> tuple[str, ...]:
   return algos.PAPER_ALGOS + (algos.REFERENCE_ALGOS if protocol == "parallel" else ())
 
 
+def programs(algo: str, num_envs: int | None, parallel: bool) -> dict:
+  """{num_envs: [the --algo specs trained at it]}: one program per batch, in --algo's order. Under the
+  parallel protocol without --num-envs (or --quick's), an algorithm that declares a study batch of its
+  own (Algorithm.study_num_envs: ppo's 512) trains apart from the others' 64, for the same env steps;
+  otherwise all in one program. An unknown name stays with the others, whose job refuses it by name."""
+  out: dict = {}
+  for spec in (s.strip() for s in algo.split(",")):
+    own = parallel and num_envs is None and spec.split("@")[0] in algos.ALGOS
+    out.setdefault(algos.study_num_envs(spec) if own else num_envs, []).append(spec)
+  return out
+
+
 def main(args: argparse.Namespace) -> None:
   if args.backend not in envs.BACKENDS:   # before any speed point
     raise UsageError(f"unknown backend {args.backend!r}; valid backends: {', '.join(envs.BACKENDS)}")
@@ -60,16 +72,16 @@ def main(args: argparse.Namespace) -> None:
     study_alpha = args.alpha if args.alpha is not None else algos.ALGOS["mtac"].Config().alpha
     has_mtac = "mtac" in algo.split(",")
     algo += "".join(f",mtac@alpha={a:g}" for a in alphas if not (has_mtac and a == study_alpha))
+  quick = lambda key: args.__dict__[key] or (QUICK[key] if args.quick else None)
   jobs = []   # all built (so checked) before any speed point or training runs
   for family in families:
-    quick = lambda key: args.__dict__[key] or (QUICK[key] if args.quick else None)
-    # `bench train`'s arguments for the family: its job is built and checked as that command's is.
-    train_args = argparse.Namespace(**{
-        **vars(args), "algo": algo, "family": family, "tasks": None, "protocol": protocol,
-        "seeds": quick("seeds"), "env_steps": quick("env_steps"),
-        "num_envs": quick("num_envs") if parallel else args.num_envs,
-        "episodes": args.episodes or (QUICK["episodes"] if args.quick else envs.FAMILIES[family].study_episodes)})
-    jobs.append(train_cli.job_from_args(train_args, reduced=args.quick))
+    for num_envs, specs in programs(algo, quick("num_envs") if parallel else args.num_envs, parallel).items():
+      # `bench train`'s arguments for the family: its job is built and checked as that command's is.
+      train_args = argparse.Namespace(**{
+          **vars(args), "algo": ",".join(specs), "family": family, "tasks": None, "protocol": protocol,
+          "seeds": quick("seeds"), "env_steps": quick("env_steps"), "num_envs": num_envs,
+          "episodes": args.episodes or (QUICK["episodes"] if args.quick else envs.FAMILIES[family].study_episodes)})
+      jobs.append(train_cli.job_from_args(train_args, reduced=args.quick))
   config = study.StudyConfig(
       backend=args.backend, families=tuple(families), root=Path(args.results), quick=args.quick,
       speed=not args.no_speed, resume=args.resume, progress=not args.no_progress,

@@ -101,6 +101,7 @@ class Run:
   command: str = ""
   wall_s: float | None = None       # the training program's wall time over its sessions
   together: tuple[str, ...] = ()    # the algorithms of that program (one wall time for all)
+  created: str = ""                 # when the results file was written (ISO 8601, UTC)
 
   @classmethod
   def from_doc(cls, doc: dict, file: str = "") -> "Run":
@@ -134,7 +135,8 @@ class Run:
                nonfinite=tuple(doc.get("nonfinite") or ()),
                curves=MappingProxyType({t: Curves.from_doc(doc["curves"][t]) for t in tasks if t in doc.get("curves", {})}),
                command=doc.get("command", ""), wall_s=(doc.get("timing") or {}).get("wall_s"),
-               together=tuple((doc.get("timing") or {}).get("trained_together") or (doc["algo"],)))
+               together=tuple((doc.get("timing") or {}).get("trained_together") or (doc["algo"],)),
+               created=doc.get("created", ""))
 
   @property
   def program(self) -> str:

@@ -10,6 +10,8 @@ from collections import defaultdict
 
 import numpy as np
 
+import algos
+
 import envs
 from bench.report import claims as claims_lib
 from bench.report import labels, stats
@@ -25,11 +27,11 @@ def by_protocol(runs, backend: str, kind: str, label: bool = False) -> dict[Prot
   """{protocol: {(task, algo label): Scores}} over one backend's full runs of one protocol kind at
   their algorithm's defaults, the most faithful protocol first. `backend` is the raw backend
   (one-world runs are another protocol of it) or, with label=True, the backend label. Of two runs
-  of one algorithm and protocol, the one of the largest run id (an arbitrary but fixed choice)."""
+  of one algorithm and protocol (a study rerun in programs made of other algorithms), the newest."""
   chosen = [r for r in full(runs) if r.at_defaults and r.protocol.kind == kind
             and (r.backend_label if label else r.backend) == backend]
   out: dict = {}
-  for run in sorted(chosen, key=lambda r: (r.protocol.faithfulness(), r.run_id)):
+  for run in sorted(chosen, key=lambda r: (r.protocol.faithfulness(), r.created, r.run_id)):
     for task in run.tasks:
       out.setdefault(run.protocol, {})[(task, run.label)] = scores(run, task)
   return dict(sorted(out.items(), key=lambda kv: kv[0].faithfulness()))
@@ -223,22 +225,28 @@ class StudyTime:
 
 def study_times(runs) -> list[StudyTime]:
   """Per backend, protocol kind and world setting (separate worlds, or each family as one world: two
-  studies, each timed whole): the runs of the most faithful protocol of each family at its study
-  budget (each family's algorithms train in one program, whose wall time every run file of it
-  records), summed. Runs at other budgets (ppo's learnability runs, a sweep) are not the study."""
+  studies, each timed whole): per family, each algorithm's runs of the most faithful protocol at the
+  study's budget, seeds and (parallel) the algorithm's study batch (ppo's 512 envs, the others' 64),
+  the newest of each; their programs' wall times (every run file of a program records it), summed.
+  Runs at other budgets, batches or seeds (ppo's learnability runs, a sweep) are not the study."""
   out = []
   indexes = {(b, k): by_protocol(runs, b, k) for b, k in itertools.product(backends(runs), kinds(runs))}
+  def in_study(run, protocol) -> bool:
+    return (protocol.study_budget and protocol.seeds == algos.Config().seeds
+            and (protocol.kind != "parallel" or protocol.per_update == algos.study_num_envs(run.algo)))
   for (backend, kind), world in itertools.product(indexes, (False, True)):
-    fams: dict = {}
-    for protocol, idx in indexes[(backend, kind)].items():
-      for s in idx.values():
-        if s.run.family and s.run.wall_s is not None and protocol.share_world == world and protocol.study_budget:
-          fams.setdefault(s.run.family, protocol)
+    fams: dict = {}   # family -> {label: its runs (one per task) of its most faithful study protocol}
+    for protocol, idx in indexes[(backend, kind)].items():   # the most faithful first
+      for (_, label), s in idx.items():
+        if s.run.family and s.run.wall_s is not None and protocol.share_world == world and in_study(s.run, protocol):
+          chosen = fams.setdefault(s.run.family, {}).setdefault(label, (protocol, set()))
+          if chosen[0] == protocol:
+            chosen[1].add(s.run)
     if not fams:
       continue
     per, cards = [], []
-    for family, protocol in sorted(fams.items(), key=lambda kv: labels.family_order(kv[0])):
-      group = {s.run for s in indexes[(backend, kind)][protocol].values() if s.run.family == family}
+    for family, by_label in sorted(fams.items(), key=lambda kv: labels.family_order(kv[0])):
+      group = set().union(*(chosen for _, chosen in by_label.values()))
       # A family's algorithms may train in more than one program (ppo apart from the paper's four):
       # the programs ran one after another, so their wall times add; one program's runs share one.
       programs: dict = {}

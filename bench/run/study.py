@@ -4,7 +4,8 @@ Speed points, then the algorithms on every family (the study's three and any of 
 family's 2-, 3- and 4-link tasks trained together, as in the paper; A2C's and PPO's agents share
 nothing, so they are single-task learners), writing results/runs/; then the leaderboard and the
 plots. Under the parallel protocol (the default; algos/config.py) the study trains the paper's four
-algorithms and the reference `ppo`, for each family's `study_env_steps`; under `--protocol paper`
+algorithms (64 envs per task and seed) and the reference `ppo` (512, in a program of its own:
+algos/ppo.py says why), each for the family's `study_env_steps`; under `--protocol paper`
 the paper's four, for its episode budgets (Reacher 3000, Insert and Grasp 5000); 20 seeds.
 
 --alpha-sweep [0,0.25,0.5,0.75,1] adds MT-AC at each alpha to every family's program (one

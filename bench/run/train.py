@@ -23,16 +23,12 @@ from tqdm import tqdm
 
 import algos
 import envs
-from algos.config import Config, added_settings
+from algos.config import PARALLEL_NUM_ENVS, Config, added_settings  # noqa: F401  (bench.train re-exports it)
 from algos.train import Trainer
 from bench.run import checkpoint, results
 from bench.errors import CheckpointError, RunInterrupted, UsageError
 from bench.run import lock, memory, paths
 
-# The parallel protocol's envs per task and seed when --num-envs is not given: with 20 seeds and five
-# algorithms, 64 envs make a batch of 6400 worlds per task, which keeps a GPU busy while each update
-# stays short (its time is unroll_length sequential steps).
-PARALLEL_NUM_ENVS = 64
 CURVE_POINTS = 200   # curves are stored as the mean over this many equal bins of episodes
 
 

@@ -210,3 +210,22 @@ def test_a_full_study_on_a_cpu_says_so_before_it_trains(capsys, tmp_path, monkey
       main(["run", "--backend", "mujoco", "--families", "reacher", "--no-speed", "--results", str(tmp_path), *quick])
     out = capsys.readouterr().out
     assert ("JAX finds no GPU here" in out and "--quick" in out and "--resume" in out) == noted, out
+
+
+@pytest.mark.parametrize("extra,programs", [
+    ([], [(64, ("a2c", "mtac", "distral-1col", "distral-2col")), (512, ("ppo",))]),   # ppo's own study batch
+    (["--num-envs", "128"], [(128, ("a2c", "mtac", "distral-1col", "distral-2col", "ppo"))]),   # one given: all at it
+    (["--quick"], [(8, ("a2c", "mtac", "distral-1col", "distral-2col", "ppo"))]),
+    (["--protocol", "paper"], [(1, ("a2c", "mtac", "distral-1col", "distral-2col"))]),
+    (["--algo", "ppo,a2c@n_step=5"], [(512, ("ppo",)), (64, ("a2c@n_step=5",))]),
+])
+def test_the_study_trains_each_algorithm_at_its_study_batch_one_program_per_batch(extra, programs, tmp_path, monkeypatch):
+  """`bench run` under the parallel protocol: ppo (Algorithm.study_num_envs = 512) trains in a program
+  of its own beside the paper's four at 64 envs, for the same env steps; --num-envs or --quick puts
+  every algorithm at one batch, in one program."""
+  from bench.run import study
+  jobs = []
+  monkeypatch.setattr(study, "run", lambda config, js, started=None: jobs.extend(js))
+  main(["run", "--backend", "mujoco", "--families", "reacher", "--no-speed", "--results", str(tmp_path), *extra])
+  assert [(j.config.num_envs, j.algos) for j in jobs] == programs
+  assert len({j.config.env_steps for j in jobs}) == 1 and len({j.run_id for j in jobs}) == len(jobs)

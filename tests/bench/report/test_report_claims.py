@@ -221,7 +221,7 @@ def test_the_study_time_sums_each_familys_program():
   runs = []
   for family, wall in (("reacher", 100.0), ("insert", 300.0)):
     for algo in ("a2c", "mtac"):
-      doc = fake_run(algo, family=family, backend="warp", run_id=f"{algo}_{family}",
+      doc = fake_run(algo, seeds=20, family=family, backend="warp", run_id=f"{algo}_{family}",
                      timing={"wall_s": wall, "trained_together": ["a2c", "mtac"]}, episodes_per_task=3000 if family == "reacher" else 5000)
       for c in doc["curves"].values():
         c["env_steps"] = 1e4
@@ -230,10 +230,33 @@ def test_the_study_time_sums_each_familys_program():
   assert (t.backend, t.kind, t.families, t.wall_s, t.env_steps) == ("warp", "paper", ("reacher", "insert"), 400.0, 1.2e5)
   assert t.per_family[0] == ("reacher", 100.0, pytest.approx(600.0))   # 2 runs x 3 tasks x 1e4 steps / 100 s
   # ppo trained on Reacher in a program of its own (another job hash): its 50 s add to the family's.
-  doc = fake_run("ppo", family="reacher", backend="warp", run_id="ppo_reacher_other", timing={"wall_s": 50.0},
+  doc = fake_run("ppo", seeds=20, family="reacher", backend="warp", run_id="ppo_reacher_other", timing={"wall_s": 50.0},
                  episodes_per_task=3000)
   [t] = views.study_times(runs + [Run.from_doc(doc)])
   assert t.per_family[0][:2] == ("reacher", 150.0) and t.wall_s == 450.0
+
+
+def test_the_study_time_takes_each_algorithms_study_batch_and_the_newest_program():
+  """Under the parallel protocol the study trains ppo at its own 512 envs, apart from the paper's
+  four at 64: the family's time is the two programs'. An older program of the same protocol (ppo
+  beside the paper's four at 64, as the study ran before) is superseded by the newer runs, and a
+  run at other seeds (a 200-seed study) is not the study's."""
+  def doc(algo, run_id, wall, num_envs, created, seeds=20):
+    d = fake_run(algo, seeds=seeds, family="reacher", backend="warp", run_id=run_id, timing={"wall_s": wall},
+                 config={"protocol": "parallel", "num_envs": num_envs, "env_steps": envs.FAMILIES["reacher"].study_env_steps},
+                 created=created)
+    return Run.from_doc(d)
+  old = [doc(a, f"{a}_reacher_warp_full_old", 300.0, 64, "2026-12-01T00:00:00+00:00") for a in ("a2c", "mtac", "ppo")]
+  new = [doc(a, f"{a}_reacher_warp_full_new", 60.0, 64, "2026-12-20T00:00:00+00:00") for a in ("a2c", "mtac")]
+  ppo = doc("ppo", "ppo_reacher_warp_full_p512", 40.0, 512, "2026-12-20T00:00:00+00:00")
+  wide = doc("a2c", "a2c_reacher_warp_full_s200", 500.0, 64, "2026-12-21T00:00:00+00:00", seeds=200)
+  [t] = views.study_times(old)
+  assert t.wall_s == 300.0   # ppo at 64 in the paper's four's program: that program's time, once
+  [t] = views.study_times(old + new + [ppo, wide])
+  assert t.per_family[0][:2] == ("reacher", 100.0), t   # the new 64-env program and ppo's 512-env one
+  # The newest run of a protocol is the one every table reads, whatever the run ids' hashes.
+  [(protocol, idx)] = [(p, i) for p, i in views.by_protocol(old + new, "warp", "parallel").items() if p.per_update == 64]
+  assert idx[("reacher-2", "a2c")].run.run_id == "a2c_reacher_warp_full_new"
 
 
 def test_a_study_with_each_family_as_one_world_is_timed_apart_from_one_in_separate_worlds():
@@ -244,7 +267,7 @@ def test_a_study_with_each_family_as_one_world_is_timed_apart_from_one_in_separa
   from bench.report.load import Results
   runs = []
   for family, world, wall in (("reacher", False, 100.0), ("insert", False, 300.0), ("reacher", True, 40.0)):
-    doc = fake_run("a2c", family=family, backend="warp", run_id=f"a2c_{family}_{world}", share_world=world,
+    doc = fake_run("a2c", seeds=20, family=family, backend="warp", run_id=f"a2c_{family}_{world}", share_world=world,
                    timing={"wall_s": wall}, episodes_per_task=envs.FAMILIES[family].study_episodes)
     runs.append(Run.from_doc(doc))
   separate, world = views.study_times(runs)
@@ -263,7 +286,7 @@ def test_the_study_time_is_judged_only_whole_and_throughput_from_the_training_sp
   runs = []
   for family, steps in (("reacher", envs.FAMILIES["reacher"].study_env_steps), ("insert", envs.FAMILIES["insert"].study_env_steps),
                         ("grasp", 2_000_000)):
-    doc = fake_run("a2c", family=family, backend="warp", run_id=f"a2c_{family}", timing={"wall_s": 100.0, "cards": ["NVIDIA H200"]},
+    doc = fake_run("a2c", seeds=20, family=family, backend="warp", run_id=f"a2c_{family}", timing={"wall_s": 100.0, "cards": ["NVIDIA H200"]},
                    config={"protocol": "parallel", "num_envs": 64, "env_steps": steps})
     runs.append(Run.from_doc(doc))
   [t] = views.study_times(runs)
@@ -277,7 +300,7 @@ def test_the_study_time_is_judged_only_whole_and_throughput_from_the_training_sp
   assert "not judged (not the whole study)" in line and "the study's 2 families in 200 s" in line and "grasp" not in line
   assert "2.5e+07 at best (a2c, 5 seeds x 8192 envs, NVIDIA H200), met" in line
   assert "not measured" in markdown.study_lines(runs, [])[0]
-  at_budget = fake_run("a2c", family="grasp", backend="warp", run_id="a2c_grasp_full", timing={"wall_s": 100.0},
+  at_budget = fake_run("a2c", seeds=20, family="grasp", backend="warp", run_id="a2c_grasp_full", timing={"wall_s": 100.0},
                        config={"protocol": "parallel", "num_envs": 64, "env_steps": envs.FAMILIES["grasp"].study_env_steps})
   [line] = markdown.study_lines(runs + [Run.from_doc(at_budget)], docs)
   assert "the study's 3 families in 300 s" in line and "budgets: met" in line
