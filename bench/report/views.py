@@ -72,15 +72,27 @@ def judge(runs, backend: str, kind: str) -> list[Judged]:
 
 
 def headline(runs, backend_label: str, kind: str) -> dict[tuple[str, str], Scores]:
-  """{(algo label, task): Scores} on one backend label: each cell from the most faithful protocol
-  at the study budget that has it."""
+  """{(algo label, task): Scores} on one backend label: each cell from the study's run where there is
+  one (`in_study`: ppo's at its 512 envs, not an older one at 64), else from the most faithful
+  protocol (at the study budget, under the paper's) that has it."""
   cells: dict = {}
-  for protocol, idx in by_protocol(runs, backend_label, kind, label=True).items():
-    if not protocol.study_budget and kind == "paper":
-      continue
-    for (task, algo), s in idx.items():
-      cells.setdefault((algo, task), s)
+  indexes = by_protocol(runs, backend_label, kind, label=True)
+  for study_only in (True, False):
+    for protocol, idx in indexes.items():
+      if not protocol.study_budget and kind == "paper":
+        continue
+      for (task, algo), s in idx.items():
+        if in_study(s.run) or not study_only:
+          cells.setdefault((algo, task), s)
   return cells
+
+
+def in_study(run: Run) -> bool:
+  """A run as `bench run` trains the study: the family's budget, the default seeds, and under the
+  parallel protocol the algorithm's study batch (algos.study_num_envs: ppo's 512 envs, the others' 64)."""
+  p = run.protocol
+  return (p.study_budget and p.seeds == algos.Config().seeds
+          and (p.kind != "parallel" or p.per_update == algos.study_num_envs(run.algo)))
 
 
 # --- across backends --------------------------------------------------------------------------------
@@ -231,14 +243,11 @@ def study_times(runs) -> list[StudyTime]:
   Runs at other budgets, batches or seeds (ppo's learnability runs, a sweep) are not the study."""
   out = []
   indexes = {(b, k): by_protocol(runs, b, k) for b, k in itertools.product(backends(runs), kinds(runs))}
-  def in_study(run, protocol) -> bool:
-    return (protocol.study_budget and protocol.seeds == algos.Config().seeds
-            and (protocol.kind != "parallel" or protocol.per_update == algos.study_num_envs(run.algo)))
   for (backend, kind), world in itertools.product(indexes, (False, True)):
     fams: dict = {}   # family -> {label: its runs (one per task) of its most faithful study protocol}
     for protocol, idx in indexes[(backend, kind)].items():   # the most faithful first
       for (_, label), s in idx.items():
-        if s.run.family and s.run.wall_s is not None and protocol.share_world == world and in_study(s.run, protocol):
+        if s.run.family and s.run.wall_s is not None and protocol.share_world == world and in_study(s.run):
           chosen = fams.setdefault(s.run.family, {}).setdefault(label, (protocol, set()))
           if chosen[0] == protocol:
             chosen[1].add(s.run)
@@ -253,7 +262,9 @@ def study_times(runs) -> list[StudyTime]:
       for r in group:
         programs[r.program] = max(programs.get(r.program, 0.0), r.wall_s or 0.0)
       wall = sum(programs.values())
-      steps = sum(c.total_steps for r in group for c in r.curves.values())
+      # Every run its programs trained (ppo at 64 in the older study's program, off the study batch, too).
+      trained = {r for r in full(runs) if r.program in programs and r.backend == backend and r.family == family}
+      steps = sum(c.total_steps for r in trained for c in r.curves.values())
       per.append((family, wall, steps))
       cards.append(" + ".join(sorted({r.cards_label for r in group})))
     out.append(StudyTime(backend, kind, tuple(f for f, _, _ in per), sum(w for _, w, _ in per),
