@@ -257,6 +257,11 @@ def test_the_study_time_takes_each_algorithms_study_batch_and_the_newest_program
   # The newest run of a protocol is the one every table reads, whatever the run ids' hashes.
   [(protocol, idx)] = [(p, i) for p, i in views.by_protocol(old + new, "warp", "parallel").items() if p.per_update == 64]
   assert idx[("reacher-2", "a2c")].run.run_id == "a2c_reacher_warp_full_new"
+  # The headline shows ppo's study run (512 envs), not the more faithful-looking older one at 64.
+  cells = views.headline(old + new + [ppo], "warp", "parallel")
+  assert cells[("ppo", "reacher-2")].run.run_id == "ppo_reacher_warp_full_p512"
+  assert cells[("a2c", "reacher-2")].run.run_id == "a2c_reacher_warp_full_new"
+  assert views.headline(old, "warp", "parallel")[("ppo", "reacher-2")].run.run_id == "ppo_reacher_warp_full_old"
 
 
 def test_a_study_with_each_family_as_one_world_is_timed_apart_from_one_in_separate_worlds():
