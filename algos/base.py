@@ -59,7 +59,7 @@ class Algorithm:
   # train the whole family. A2C's agents share nothing.
   shares_across_tasks: ClassVar[bool] = True
   # Under the parallel protocol, the envs per task and seed that `bench run` trains the algorithm
-  # with when --num-envs is not given; None: the study's (bench/run/train.py PARALLEL_NUM_ENVS). An
+  # with when --num-envs is not given; None: the study's (algos/config.py PARALLEL_NUM_ENVS). An
   # algorithm at another batch trains in a program of its own, beside the others, for the same env
   # steps (so fewer, larger updates).
   study_num_envs: ClassVar[int | None] = None

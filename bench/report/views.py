@@ -11,7 +11,6 @@ from collections import defaultdict
 import numpy as np
 
 import algos
-
 import envs
 from bench.report import claims as claims_lib
 from bench.report import labels, stats
