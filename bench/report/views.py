@@ -254,18 +254,25 @@ def study_times(runs) -> list[StudyTime]:
       continue
     per, cards = [], []
     for family, by_label in sorted(fams.items(), key=lambda kv: labels.family_order(kv[0])):
-      group = set().union(*(chosen for _, chosen in by_label.values()))
       # A family's algorithms may train in more than one program (ppo apart from the paper's four):
       # the programs ran one after another, so their wall times add; one program's runs share one.
+      # The paper's four's programs first: one that also trained another algorithm (ppo at 64 envs
+      # beside them, as the study ran before ppo had a study batch of its own) is that algorithm's
+      # time too, so its own program is not added a second time.
       programs: dict = {}
-      for r in group:
-        programs[r.program] = max(programs.get(r.program, 0.0), r.wall_s or 0.0)
+      covered: set = set()
+      for _, chosen in sorted(by_label.values(), key=lambda pc: labels.is_reference(next(iter(pc[1])).algo)):
+        if next(iter(chosen)).algo in covered:
+          continue
+        for r in chosen:
+          programs[r.program] = max(programs.get(r.program, 0.0), r.wall_s or 0.0)
+          covered |= set(r.together)
       wall = sum(programs.values())
       # Every run its programs trained (ppo at 64 in the older study's program, off the study batch, too).
       trained = {r for r in full(runs) if r.program in programs and r.backend == backend and r.family == family}
       steps = sum(c.total_steps for r in trained for c in r.curves.values())
       per.append((family, wall, steps))
-      cards.append(" + ".join(sorted({r.cards_label for r in group})))
+      cards.append(" + ".join(sorted({r.cards_label for r in trained})))
     out.append(StudyTime(backend, kind, tuple(f for f, _, _ in per), sum(w for _, w, _ in per),
                          sum(st for _, _, st in per), tuple((f, w, st / w if w else float("nan")) for f, w, st in per),
                          tuple(cards), world))

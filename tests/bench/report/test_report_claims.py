@@ -241,17 +241,23 @@ def test_the_study_time_takes_each_algorithms_study_batch_and_the_newest_program
   four at 64: the family's time is the two programs'. An older program of the same protocol (ppo
   beside the paper's four at 64, as the study ran before) is superseded by the newer runs, and a
   run at other seeds (a 200-seed study) is not the study's."""
-  def doc(algo, run_id, wall, num_envs, created, seeds=20):
-    d = fake_run(algo, seeds=seeds, family="reacher", backend="warp", run_id=run_id, timing={"wall_s": wall},
+  def doc(algo, run_id, wall, num_envs, created, seeds=20, together=None):
+    d = fake_run(algo, seeds=seeds, family="reacher", backend="warp", run_id=run_id,
+                 timing={"wall_s": wall, "trained_together": together or [algo]},
                  config={"protocol": "parallel", "num_envs": num_envs, "env_steps": envs.FAMILIES["reacher"].study_env_steps},
                  created=created)
     return Run.from_doc(d)
-  old = [doc(a, f"{a}_reacher_warp_full_old", 300.0, 64, "2026-12-01T00:00:00+00:00") for a in ("a2c", "mtac", "ppo")]
+  old = [doc(a, f"{a}_reacher_warp_full_old", 300.0, 64, "2026-12-01T00:00:00+00:00", together=["a2c", "mtac", "ppo"])
+         for a in ("a2c", "mtac", "ppo")]
   new = [doc(a, f"{a}_reacher_warp_full_new", 60.0, 64, "2026-12-20T00:00:00+00:00") for a in ("a2c", "mtac")]
   ppo = doc("ppo", "ppo_reacher_warp_full_p512", 40.0, 512, "2026-12-20T00:00:00+00:00")
   wide = doc("a2c", "a2c_reacher_warp_full_s200", 500.0, 64, "2026-12-21T00:00:00+00:00", seeds=200)
   [t] = views.study_times(old)
   assert t.wall_s == 300.0   # ppo at 64 in the paper's four's program: that program's time, once
+  # ppo's 512-env run beside that old program: the old program trained ppo too, so it is ppo's time
+  # as well, and the 512-env program is not added to it.
+  [t] = views.study_times(old + [ppo])
+  assert t.wall_s == 300.0 and t.env_steps == 3 * 3 * 1.0
   [t] = views.study_times(old + new + [ppo, wide])
   assert t.per_family[0][:2] == ("reacher", 100.0), t   # the new 64-env program and ppo's 512-env one
   # The newest run of a protocol is the one every table reads, whatever the run ids' hashes.
