@@ -130,13 +130,26 @@ def most_seeded(runs: list[Run]) -> list[Run]:
   return sorted(best.values(), key=lambda r: r.run_id)
 
 
+def _curve_group(run: Run) -> tuple:
+  """The protocol a family's curve figure keeps apart: the study's runs (views.in_study: ppo at its
+  512 envs beside the paper's four at 64) share one figure, at the paper's four's batch."""
+  p = run.protocol
+  if p.kind == "parallel" and views.in_study(run):
+    return (p.kind, algos.PARALLEL_NUM_ENVS, p.budget, p.unroll)
+  return p.group()
+
+
 def family_curves(runs: list[Run], out: Path) -> list[Path]:
-  groups = defaultdict(list)
+  groups = defaultdict(dict)   # -> {algo: its run}, the study's run of an algorithm over any other
   for r in runs:
     if r.family and r.at_defaults:
-      groups[(r.family, _backend_file(r), r.protocol.group(), r.reduced)].append(r)
+      chosen = groups[(r.family, _backend_file(r), _curve_group(r), r.reduced)]
+      if r.algo not in chosen or (views.in_study(r), r.created) > (views.in_study(chosen[r.algo]), chosen[r.algo].created):
+        chosen[r.algo] = r
   paths = []
-  for (family, backend_file, (kind, per_update, _, _), reduced), group in sorted(groups.items()):
+  for (family, backend_file, (kind, per_update, _, _), reduced), by_algo in sorted(groups.items()):
+    group = sorted(by_algo.values(), key=lambda r: labels.algo_order(r.label))
+    apart = sorted({f"{r.algo} {r.protocol.per_update}" for r in group if r.protocol.per_update != per_update})
     tasks = _by_links({t for r in group for t in r.tasks})
     fig, axes = plt.subplots(2, len(tasks), figsize=(4.2 * len(tasks), 6.5), squeeze=False)
     for r in sorted(group, key=lambda r: r.algo):
@@ -156,7 +169,8 @@ def family_curves(runs: list[Run], out: Path) -> list[Path]:
     axes[0, 0].legend(fontsize=8)
     fig.suptitle(f"{family} on {group[0].backend_label}, "
                  + (f"{_seeds(group)} seeds, {per_update} episode(s) per update" if kind == "paper"
-                    else group[0].protocol.describe()) + f", {BAND}" + (" (REDUCED --quick run)" if reduced else ""))
+                    else group[0].protocol.describe()) + (f" ({', '.join(apart)} envs)" if apart else "")
+                 + f", {BAND}" + (" (REDUCED --quick run)" if reduced else ""))
     paths.append(_save(fig, out / f"curves_{family}_{backend_file}{_suffix(group[0])}{'_quick' if reduced else ''}.png"))
   return paths
 

@@ -336,3 +336,24 @@ def test_the_budget_has_flattened_when_the_best_paper_algorithms_curve_stops_ris
   assert (task, best) == ("reacher-2", "mtac")
   assert final == pytest.approx(0.925) and rise == pytest.approx(0.1)
   assert rise > markdown.FLAT_RISE
+
+
+def test_the_studys_curve_figure_holds_ppo_at_its_own_batch(tmp_path, monkeypatch):
+  """The family's curve figure of the study shows ppo's study run (512 envs) beside the paper's four
+  (64), not the older ppo run at 64, and draws no figure of its own for ppo's batch."""
+  from bench.report import figures
+  def doc(algo, num_envs, created, level):
+    return Run.from_doc(fake_run(algo, seeds=20, family="reacher", backend="warp", run_id=f"{algo}_{num_envs}",
+                                 config={"protocol": "parallel", "num_envs": num_envs,
+                                         "env_steps": envs.FAMILIES["reacher"].study_env_steps},
+                                 created=created, level=level))
+  runs = [doc("a2c", 64, "2026-12-01", 0.5), doc("ppo", 64, "2026-12-01", 0.1), doc("ppo", 512, "2026-12-20", 0.9)]
+  assert len({figures._curve_group(r) for r in runs}) == 1
+  drawn = []
+  band = figures._band
+  monkeypatch.setattr(figures, "_band", lambda ax, x, y, label, colour, key: (
+      drawn.append((label, key, float(np.nanmean(y)))), band(ax, x, y, label, colour, key)))
+  [path] = figures.family_curves(runs, tmp_path)
+  assert path.name == "curves_reacher_warp_par64x16.png"
+  ppo = [m for label, key, m in drawn if label == "ppo" and key == "success"]
+  assert ppo and all(m > 0.7 for m in ppo), drawn   # the 512-env run's curves, never the older 64-env run's
