@@ -105,8 +105,9 @@ def slug(spec: str) -> str:
 
 def study_num_envs(spec: str) -> int:
   """The parallel protocol's envs per task and seed that the study (`bench run` without --num-envs)
-  trains this algorithm, or variant, at: its class's own study batch, else the study's."""
-  return ALGOS[spec.split("@")[0]].study_num_envs or PARALLEL_NUM_ENVS
+  trains this algorithm, or variant, at: its class's own study batch, else the study's (also for an
+  algorithm whose file is not here, as a results file of someone else's may name)."""
+  return getattr(ALGOS.get(spec.split("@")[0]), "study_num_envs", None) or PARALLEL_NUM_ENVS
 
 
 def make(spec: str, config: Config | dict, tasks) -> Algorithm:

@@ -42,8 +42,7 @@ def programs(algo: str, num_envs: int | None, parallel: bool) -> dict:
   otherwise all in one program. An unknown name stays with the others, whose job refuses it by name."""
   out: dict = {}
   for spec in (s.strip() for s in algo.split(",")):
-    own = parallel and num_envs is None and spec.split("@")[0] in algos.ALGOS
-    out.setdefault(algos.study_num_envs(spec) if own else num_envs, []).append(spec)
+    out.setdefault(algos.study_num_envs(spec) if parallel and num_envs is None else num_envs, []).append(spec)
   return out
 
 
