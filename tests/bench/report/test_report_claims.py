@@ -357,3 +357,15 @@ def test_the_studys_curve_figure_holds_ppo_at_its_own_batch(tmp_path, monkeypatc
   assert path.name == "curves_reacher_warp_par64x16.png"
   ppo = [m for label, key, m in drawn if label == "ppo" and key == "success"]
   assert ppo and all(m > 0.7 for m in ppo), drawn   # the 512-env run's curves, never the older 64-env run's
+
+
+def test_a_run_of_an_algorithm_not_installed_here_reads_at_the_studys_batch():
+  """A results file of someone else's algorithm (no file for it here) is judged by the study's 64 envs,
+  not a KeyError: it is in the study at 64, and out of it at 512."""
+  import algos
+  def run(num_envs):
+    return Run.from_doc(fake_run("their-algo", seeds=20, family="reacher", backend="warp", run_id=f"t{num_envs}",
+                                 config={"protocol": "parallel", "num_envs": num_envs,
+                                         "env_steps": envs.FAMILIES["reacher"].study_env_steps}))
+  assert "their-algo" not in algos.ALGOS and algos.study_num_envs("their-algo") == 64
+  assert views.in_study(run(64)) and not views.in_study(run(512))
