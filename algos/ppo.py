@@ -91,8 +91,9 @@ class PPO(Algorithm):
   # GPU cost more than the update's rollout: in the one-world study's program at 64 envs, 0.056 to
   # 0.085 s of each update against the paper's four's 0.018 to 0.029 s alone (H200, results/NOTES.md),
   # about 920 s of that study's 1589. At 512 envs the same env steps take 8 times fewer updates, each
-  # minibatch 8 times larger, as PPO is usually run (Brax's default is 2048 envs); at 512 it solved
-  # every Reacher and Insert task (5e6 env steps) and Grasp (2e7) on the GPU (details/learnability.md).
+  # minibatch 8 times larger, as PPO is usually run (Brax's default is 2048 envs). At 512 on the GPU it
+  # ended every Reacher and Insert task at 1.00, all 20 seeds, at the study budgets (93 s and 74 s of
+  # training on an H100), and Grasp at 0.98 / 0.80 / 0.80 within 2e7 env steps (details/learnability.md).
   study_num_envs = 512
   # GAE replaces the n-step window, and PPO normalises advantages per minibatch always: neither
   # n_step nor normalize_advantages is among its settings; its entropy bonus is its own (entropy_cost).
