@@ -10,11 +10,11 @@ from pathlib import Path
 
 import algos
 import envs
-from algos.config import Config
+from algos.config import PARALLEL_NUM_ENVS, Config
 from algos.train import check_placement
 from bench.cli import UsageError, positive_int, refuse_repeats, seed_int
 from bench.run import paths
-from bench.run.train import PARALLEL_NUM_ENVS, Job, train
+from bench.run.train import Job, train
 
 
 def add_job_arguments(p: argparse.ArgumentParser, algo_default: str) -> None:

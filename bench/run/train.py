@@ -23,7 +23,7 @@ from tqdm import tqdm
 
 import algos
 import envs
-from algos.config import PARALLEL_NUM_ENVS, Config, added_settings  # noqa: F401  (bench.train re-exports it)
+from algos.config import Config, added_settings
 from algos.train import Trainer
 from bench.run import checkpoint, results
 from bench.errors import CheckpointError, RunInterrupted, UsageError
