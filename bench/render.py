@@ -2,8 +2,8 @@
 of an arm, rendered offscreen.
 
 Without --run the policy is uniform random; with --run (a results/runs/*.json file) it is the
-mean action of that run's trained policy for the task (seed 0's parameters, saved next to the
-results file as <run-id>.params.npz). Physics: MuJoCo C, from the same env API.
+mean action of that run's trained policy for the task (seed 0's, or --run-seed's: see
+policy_from_run). Physics: MuJoCo C, from the same env API.
 Offscreen GL: EGL where a GPU is present, else OSMesa (Debian: apt-get install libosmesa6);
 set MUJOCO_GL to choose.
 """
@@ -26,21 +26,29 @@ from bench.errors import UsageError
 MAX_SIZE = 640   # the scenes' <visual><global offwidth/offheight> (envs/arm.py)
 
 
-def policy_from_run(run_path: Path, task: str):
-  """mean-action policy obs -> action of `task` in the run (seed 0)."""
+def policy_from_run(run_path: Path, task: str, run_seed: int = 0):
+  """mean-action policy obs -> action of `task` in the run, of its seed `run_seed`: seed 0's
+  parameters are committed beside the results file (<run-id>.params.npz), every seed's are in the
+  git-ignored <run-id>.seeds.npz where the run was made."""
   import algos
   from bench.run import checkpoint
   run = results.load_json(run_path, "run")
   if task not in run["tasks"]:
     raise UsageError(f"{run_path} trained {', '.join(run['tasks'])}, not {task}")
-  params_path = run_path.with_suffix(".params.npz")
+  if not 0 <= run_seed < run["config"]["seeds"]:
+    raise UsageError(f"--run-seed {run_seed}: {run_path} trained seeds 0 to {run['config']['seeds'] - 1}")
+  params_path = run_path.with_suffix(".params.npz" if run_seed == 0 else ".seeds.npz")
   if not params_path.exists():
-    raise UsageError(f"{params_path} is missing: re-run the training to save its parameters")
+    why = ("re-run the training to save its parameters" if run_seed == 0 else
+           "every seed's parameters stay where the run was made (git-ignored); re-run it, or use --run-seed 0")
+    raise UsageError(f"{params_path} is missing: {why}")
   try:   # the recorded config: the variant's own values are in it
     algo = algos.make(run["algo"], run["config"], [envs.parse_task(t) for t in run["tasks"]])
   except ValueError as e:
     raise UsageError(f"{run_path}: {e}") from None
-  params = checkpoint.load_tree(params_path, algo.init(jax.random.key(0)))
+  params = checkpoint.load_tree(params_path, algo.init(jax.random.key(0)))   # the stored shapes, seeds axis too
+  if run_seed:
+    params = jax.tree.map(lambda x: x[run_seed], params)
   i = run["tasks"].index(task)
   return jax.jit(lambda obs: jnp.clip(algo.policy(params, i, obs)[0], -1, 1))
 

@@ -5,9 +5,11 @@ the file, what is wrong and what to do."""
 
 from __future__ import annotations
 
+import concurrent.futures
 import contextlib
 import io
 import json
+import time
 import zipfile
 import zlib
 from pathlib import Path
@@ -55,9 +57,20 @@ def tree_paths(tree) -> list[str]:
 
 def save(path: Path, state, logs: list, meta: dict) -> None:
   """`logs` is a list of chunks of one structure: the first one's paths are stored."""
-  leaves = [_to_numpy(x) for x in jax.tree.leaves(state)]
+  write(path, snapshot(state), logs, meta)
+
+
+def snapshot(state) -> tuple[list[np.ndarray], list[str]]:
+  """The state's leaves copied to the host, with their paths: what `write` stores. Copies, not
+  views: the device buffers are donated to the next chunk while a Writer still compresses these."""
+  return [np.array(_to_numpy(x), copy=True) for x in jax.tree.leaves(state)], tree_paths(state)
+
+
+def write(path: Path, state: tuple[list[np.ndarray], list[str]], logs: list, meta: dict) -> None:
+  """Write a `snapshot` and the logs (host arrays) as one checkpoint, atomically."""
+  leaves, state_paths = state
   log_leaves = [np.asarray(x) for x in jax.tree.leaves(logs)]
-  meta = {**meta, "state_paths": tree_paths(state), "log_paths": tree_paths(logs[0]) if logs else []}
+  meta = {**meta, "state_paths": state_paths, "log_paths": tree_paths(logs[0]) if logs else []}
   buffer = io.BytesIO()
   # Compressed: the logs are most of a long run's checkpoint and shrink well (a 20-seed Grasp run at
   # update 4850: 39 MB raw, 23 MB compressed, 0.8 s to write on 2 CPU cores).
@@ -65,6 +78,44 @@ def save(path: Path, state, logs: list, meta: dict) -> None:
            **{f"s{i}": x for i, x in enumerate(leaves)},
            **{f"l{i}": x for i, x in enumerate(log_leaves)})
   write_text(path, buffer.getvalue())
+
+
+class Writer:
+  """Writes checkpoints on one background thread, so that the device runs the next chunk while the
+  host compresses and writes the last one: written inline, a 20-seed Insert checkpoint on warp
+  (17.8 MB of state and all of the run's logs so far) held the GPU idle for a part of every chunk
+  that grows with the run (0.7-1.3 s on one core, results/NOTES.md). One write is in flight at a
+  time; `submit` first waits for the one before, so every chunk's checkpoint is written, in order,
+  and a kill loses what it always lost (the chunk under way). `waited_s` is the time the training
+  loop spent waiting on writes (the results' timing.checkpoint_wait_s). An error of a write
+  (a full disk) is raised by the next `submit` or by `close`."""
+
+  def __init__(self):
+    self._pool = concurrent.futures.ThreadPoolExecutor(max_workers=1, thread_name_prefix="checkpoint")
+    self._pending: concurrent.futures.Future | None = None
+    self.waited_s = 0.0
+
+  def submit(self, path: Path, state, logs: list, meta: dict) -> None:
+    """Copy `state` to the host now (before its buffers are donated), write it in the background."""
+    self.wait()
+    started = time.perf_counter()
+    state = snapshot(state)
+    self.waited_s += time.perf_counter() - started
+    self._pending = self._pool.submit(write, path, state, list(logs), meta)
+
+  def wait(self) -> None:
+    """Until the write in flight, if any, is on disk (re-raising its error)."""
+    if self._pending is not None:
+      started = time.perf_counter()
+      pending, self._pending = self._pending, None
+      pending.result()
+      self.waited_s += time.perf_counter() - started
+
+  def close(self) -> None:
+    try:
+      self.wait()
+    finally:
+      self._pool.shutdown(wait=True)
 
 
 def read_meta(path: Path) -> dict:

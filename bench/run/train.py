@@ -3,7 +3,8 @@ trained, writing results/runs/<run-id>.json.
 
 One compiled program trains every listed algorithm on every listed task for all seeds (see
 algos/train.py); the host only sees logs once per chunk of updates, shows a progress bar with an
-ETA, saves a checkpoint there, and at the end writes one results file per algorithm.
+ETA, saves a checkpoint there (written on a background thread while the next chunk runs), and at
+the end writes one results file per algorithm.
 """
 
 from __future__ import annotations
@@ -204,24 +205,30 @@ def _run(job, trainer, out_dir, ckpt, resume, progress, n_chunks, chunk, done) -
     return ["not recorded"] * (earlier["sessions"] - len(earlier[key])) + earlier[key] + [now]
   cards, session_devices = per_session("cards", results.device_name()), per_session("session_devices", job.devices)
   bar = _progress_bar(job, total=n_chunks * chunk, initial=len(logs) * chunk, enabled=progress)
-  while len(logs) < n_chunks:
-    t0 = time.perf_counter()
-    state, chunk_logs = trainer.run_chunk(state)
-    chunk_logs = jax.device_get(chunk_logs)
-    if compile_s is None:
-      compile_s = time.perf_counter() - t0
-    logs.append(chunk_logs)
-    done[0] = len(logs) * chunk
-    bar.set_postfix(_postfix(job, chunk_logs), refresh=False)
-    bar.update(chunk)
-    if len(logs) < n_chunks:   # every run can be resumed after a kill (--resume)
-      checkpoint.save(ckpt, state, logs, {"chunks_done": len(logs), "run_id": job.run_id, "commits": commits,
-                                          "updates_done": len(logs) * chunk, "updates": n_chunks * chunk,
-                                          "sources": sources, "cards": cards, "session_devices": session_devices,
-                                          "sessions": earlier["sessions"] + 1,
-                                          "last_source": source, "last_commit": commit, "software": software,
-                                          "job": job_description(job), "command": results.command_line(),
-                                          "wall_s": earlier["wall_s"] + time.perf_counter() - started})
+  chunk_s = []   # this session's chunks' wall times: where a run's time went, chunk by chunk
+  writer = checkpoint.Writer()
+  try:
+    while len(logs) < n_chunks:
+      t0 = time.perf_counter()
+      state, chunk_logs = trainer.run_chunk(state)
+      chunk_logs = jax.device_get(chunk_logs)
+      chunk_s.append(time.perf_counter() - t0)
+      if compile_s is None:
+        compile_s = chunk_s[0]
+      logs.append(chunk_logs)
+      done[0] = len(logs) * chunk
+      if len(logs) < n_chunks:   # every run can be resumed after a kill (--resume)
+        writer.submit(ckpt, state, logs, {
+            "chunks_done": len(logs), "run_id": job.run_id, "commits": commits,
+            "updates_done": len(logs) * chunk, "updates": n_chunks * chunk,
+            "sources": sources, "cards": cards, "session_devices": session_devices,
+            "sessions": earlier["sessions"] + 1, "last_source": source, "last_commit": commit,
+            "software": software, "job": job_description(job), "command": results.command_line(),
+            "wall_s": earlier["wall_s"] + time.perf_counter() - started})
+      bar.set_postfix(_postfix(job, chunk_logs), refresh=False)
+      bar.update(chunk)
+  finally:   # the write in flight lands before the run's results, its checkpoint's removal or its interrupt message
+    writer.close()
   bar.close()
   failure = np.asarray(state.failure)   # [seeds, algos]
   if failure.any():   # the frozen seeds; the others trained on to the end
@@ -229,7 +236,9 @@ def _run(job, trainer, out_dir, ckpt, resume, progress, n_chunks, chunk, done) -
   session = time.perf_counter() - started
   timing = {"wall_s": round(earlier["wall_s"] + session, 2), "sessions": earlier["sessions"] + 1,
             "this_session_s": round(session, 2), "chunks_this_session": len(logs) - resumed_at,
-            "first_chunk_with_compile_s": round(compile_s or 0.0, 2), "commits": commits,
+            "first_chunk_with_compile_s": round(compile_s or 0.0, 2),
+            "chunk_s": [round(t, 3) for t in chunk_s], "checkpoint_wait_s": round(writer.waited_s, 2),
+            "commits": commits,
             "sources": sources, "cards": cards, "session_devices": session_devices}
   written, summary = _write(job, trainer, logs, failure, state.params, timing, out_dir)
   # The run is finished once its results are written: its checkpoint goes before anything is
@@ -471,6 +480,9 @@ def _write(job, trainer, logs, failure, params, timing, out_dir) -> list[Path]:
     # Seed 0's final parameters, for `bench render --run` (a few hundred kB at most): after every
     # update that ran, the last chunk's overshoot (fewer updates than there are chunks) included.
     checkpoint.save_tree(path.with_suffix(".params.npz"), jax.tree.map(lambda x: x[0], params[a]))
+    # Every seed's, leading axis the seed, for asking why one seed failed where the others learned
+    # (a rollout of its policy): git-ignored, since a 20-seed study's are several MB per file.
+    checkpoint.save_tree(path.with_suffix(".seeds.npz"), params[a])
     written.append(path)
   ran, compile_s = timing["chunks_this_session"], timing["first_chunk_with_compile_s"]
   after = timing["this_session_s"] - compile_s
@@ -481,5 +493,6 @@ def _write(job, trainer, logs, failure, params, timing, out_dir) -> list[Path]:
           else "one chunk only, no rate after compile")
   summary = (f"{total_steps:.3g} env steps (inside episodes, all algorithms, tasks and seeds) in "
              f"{timing['wall_s']:.1f} s in {timing['sessions']} process(es) (`--resume` joins them); this one ran "
-             f"{ran} chunk(s), {compile_s:.1f} s of it the first with compile; {rate}")
+             f"{ran} chunk(s), {compile_s:.1f} s of it the first with compile; {rate}; "
+             f"{timing['checkpoint_wait_s']:.1f} s waiting on checkpoint writes")
   return written, summary

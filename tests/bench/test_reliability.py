@@ -125,6 +125,31 @@ def test_read_meta_raises_checkpoint_error_with_path_what_and_todo(tmp_path):
   assert len(str(e).splitlines()) == 1
 
 
+def test_the_background_writer_writes_each_checkpoint_in_order_and_raises_a_failed_write(tmp_path):
+  path = tmp_path / "run.npz"
+  writer = checkpoint.Writer()
+  state = {"w": jnp.zeros(3)}
+  writer.submit(path, state, [{"x": jnp.zeros(2)}], {"chunks_done": 1})
+  logs = [{"x": jnp.zeros(2)}, {"x": jnp.ones(2)}]
+  writer.submit(path, {"w": jnp.arange(3.0)}, logs, {"chunks_done": 2})   # waits for the first
+  logs.append({"x": jnp.full(2, 2.0)})   # a chunk after the submit is not in its checkpoint
+  writer.close()
+  like = {"w": jnp.zeros(3)}
+  got, logs, meta = checkpoint.load(path, like, lambda n: [{"x": jnp.zeros(2)}] * n)
+  assert meta["chunks_done"] == 2 and got["w"].tolist() == [0.0, 1.0, 2.0]
+  assert [chunk["x"].tolist() for chunk in logs] == [[0.0, 0.0], [1.0, 1.0]]
+  assert writer.waited_s >= 0
+  # The host copy is the writer's own: not a view of a device buffer the next chunk may take.
+  [leaf], _ = checkpoint.snapshot(state)
+  assert leaf.flags.owndata
+  blocked = tmp_path / "a-file"
+  blocked.write_text("")
+  writer = checkpoint.Writer()
+  writer.submit(blocked / "run.npz", state, [], {"chunks_done": 1})   # its folder cannot be made
+  with pytest.raises(OSError):
+    writer.close()
+
+
 # --- 4: --resume with other arguments than the checkpoint's -------------------------------------
 def test_resume_with_other_arguments_names_the_checkpoint_and_what_differs(tmp_path, capsys):
   from bench.cli import train as train_cli

@@ -101,6 +101,7 @@ def test_sigkill_then_resume_gives_the_same_curves(tmp_path):
   [timing] = [json.loads(p.read_text())["timing"] for p in killed.glob("*.json")]
   assert timing["sessions"] == 2 and timing["wall_s"] > timing["this_session_s"] > 0
   assert 0 < timing["chunks_this_session"] < 12 and len(timing["commits"]) == 1
+  assert len(timing["chunk_s"]) == timing["chunks_this_session"] and timing["checkpoint_wait_s"] >= 0
   assert timing["sources"] == ["0123456789ab", results.source_hash()]
   assert timing["cards"] == ["not recorded", results.device_name()]
   assert timing["session_devices"] == ["not recorded", 1]
