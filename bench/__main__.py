@@ -76,8 +76,27 @@ class _Stdout:
     return getattr(self._stream, name)
 
 
+CACHE_ENV = "JAX_COMPILATION_CACHE_DIR"
+
+
+def compilation_cache_dir() -> str | None:
+  """Where JAX keeps compiled programs between processes: $JAX_COMPILATION_CACHE_DIR (JAX's own
+  variable; empty turns the cache off), else linkarm/jax under $XDG_CACHE_HOME or ~/.cache. A run
+  resumed or made again compiles the same program, which XLA then loads instead of compiling: on
+  the CPU a Reacher job's first chunk took 58 s compiling, 17 s loading (the curves bit-identical);
+  on a GPU each family's program takes 30-60 s to compile, and a study cut by a call's time limit
+  compiles it again on every --resume."""
+  given = os.environ.get(CACHE_ENV)
+  if given is not None:
+    return given or None
+  return os.path.join(os.environ.get("XDG_CACHE_HOME") or os.path.expanduser("~/.cache"), "linkarm", "jax")
+
+
 def main(argv=None) -> int:
   args = build_parser().parse_args(argv)
+  if CACHE_ENV not in os.environ and (folder := compilation_cache_dir()):   # JAX reads its variable itself
+    import jax
+    jax.config.update("jax_compilation_cache_dir", folder)
   if not isinstance(sys.stdout, _Stdout) and hasattr(sys.stdout, "fileno"):
     try:
       sys.stdout.fileno()

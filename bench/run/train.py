@@ -207,7 +207,9 @@ def _run(job, trainer, out_dir, ckpt, resume, progress, n_chunks, chunk, done) -
   bar = _progress_bar(job, total=n_chunks * chunk, initial=len(logs) * chunk, enabled=progress)
   chunk_s = []   # this session's chunks' wall times: where a run's time went, chunk by chunk
   writer = checkpoint.Writer()
+  cache = _CacheHits()
   try:
+    cache.start()
     while len(logs) < n_chunks:
       t0 = time.perf_counter()
       state, chunk_logs = trainer.run_chunk(state)
@@ -228,6 +230,7 @@ def _run(job, trainer, out_dir, ckpt, resume, progress, n_chunks, chunk, done) -
       bar.set_postfix(_postfix(job, chunk_logs), refresh=False)
       bar.update(chunk)
   finally:   # the write in flight lands before the run's results, its checkpoint's removal or its interrupt message
+    cache.stop()
     writer.close()
   bar.close()
   failure = np.asarray(state.failure)   # [seeds, algos]
@@ -238,6 +241,7 @@ def _run(job, trainer, out_dir, ckpt, resume, progress, n_chunks, chunk, done) -
             "this_session_s": round(session, 2), "chunks_this_session": len(logs) - resumed_at,
             "first_chunk_with_compile_s": round(compile_s or 0.0, 2),
             "chunk_s": [round(t, 3) for t in chunk_s], "checkpoint_wait_s": round(writer.waited_s, 2),
+            "first_chunk_from_cache": cache.hits > 0,
             "commits": commits,
             "sources": sources, "cards": cards, "session_devices": session_devices}
   written, summary = _write(job, trainer, logs, failure, state.params, timing, out_dir)
@@ -332,6 +336,25 @@ _CALLBACK_LOG = logging.getLogger("jax._src.callback")
 
 def _not_an_interrupt(record: logging.LogRecord) -> bool:
   return not (record.exc_info and isinstance(record.exc_info[1], KeyboardInterrupt))
+
+
+class _CacheHits:
+  """Counts the programs XLA loaded from JAX's persistent compilation cache (bench/__main__.py
+  turns it on) instead of compiling them: a first chunk that loaded the run's program did not
+  compile it, and its time says so (timing.first_chunk_from_cache)."""
+
+  def __init__(self):
+    self.hits = 0
+
+  def _count(self, event: str, **_):
+    if event == "/jax/compilation_cache/cache_hits":
+      self.hits += 1
+
+  def start(self):
+    jax.monitoring.register_event_listener(self._count)
+
+  def stop(self):
+    jax.monitoring.unregister_event_listener(self._count)
 
 
 def _interrupted(signum: int, job: Job, ckpt: Path, done: int, total: int) -> RunInterrupted:
@@ -493,6 +516,7 @@ def _write(job, trainer, logs, failure, params, timing, out_dir) -> list[Path]:
           else "one chunk only, no rate after compile")
   summary = (f"{total_steps:.3g} env steps (inside episodes, all algorithms, tasks and seeds) in "
              f"{timing['wall_s']:.1f} s in {timing['sessions']} process(es) (`--resume` joins them); this one ran "
-             f"{ran} chunk(s), {compile_s:.1f} s of it the first with compile; {rate}; "
+             f"{ran} chunk(s), {compile_s:.1f} s of it the first with "
+             f"{'its program loaded from the compilation cache' if timing['first_chunk_from_cache'] else 'compile'}; {rate}; "
              f"{timing['checkpoint_wait_s']:.1f} s waiting on checkpoint writes")
   return written, summary

@@ -229,3 +229,45 @@ def test_the_study_trains_each_algorithm_at_its_study_batch_one_program_per_batc
   main(["run", "--backend", "mujoco", "--families", "reacher", "--no-speed", "--results", str(tmp_path), *extra])
   assert [(j.config.num_envs, j.algos) for j in jobs] == programs
   assert len({j.config.env_steps for j in jobs}) == 1 and len({j.run_id for j in jobs}) == len(jobs)
+
+
+def test_compiled_programs_are_cached_under_the_users_cache_unless_jax_is_told_otherwise(monkeypatch, tmp_path):
+  from bench.__main__ import compilation_cache_dir
+  monkeypatch.delenv("JAX_COMPILATION_CACHE_DIR", raising=False)
+  monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path))
+  assert compilation_cache_dir() == str(tmp_path / "linkarm" / "jax")
+  monkeypatch.delenv("XDG_CACHE_HOME")
+  monkeypatch.setenv("HOME", str(tmp_path / "home"))
+  assert compilation_cache_dir() == str(tmp_path / "home" / ".cache" / "linkarm" / "jax")
+  monkeypatch.setenv("JAX_COMPILATION_CACHE_DIR", str(tmp_path / "mine"))
+  assert compilation_cache_dir() == str(tmp_path / "mine")
+  monkeypatch.setenv("JAX_COMPILATION_CACHE_DIR", "")   # JAX's own way to turn it off
+  assert compilation_cache_dir() is None
+
+
+def test_a_program_loaded_from_the_compilation_cache_is_counted(tmp_path):
+  script = """
+import sys
+import jax
+import numpy as np
+for key, value in (("jax_compilation_cache_dir", sys.argv[1]), ("jax_persistent_cache_min_compile_time_secs", 0),
+                   ("jax_persistent_cache_min_entry_size_bytes", 0)):
+  jax.config.update(key, value)
+from bench.run.train import _CacheHits
+cache = _CacheHits()
+cache.start()
+x = np.ones(3, np.float32)
+jax.jit(lambda x: x * 2 + 1)(x).block_until_ready()   # compiled, and stored
+first = cache.hits
+jax.clear_caches()                                     # as a new process would be
+jax.jit(lambda x: x * 2 + 1)(x).block_until_ready()   # loaded
+second = cache.hits
+cache.stop()
+jax.clear_caches()
+jax.jit(lambda x: x * 2 + 1)(x).block_until_ready()   # loaded, no longer counted
+print(first, second, cache.hits)
+"""
+  proc = subprocess.run([sys.executable, "-c", script, str(tmp_path)], capture_output=True, text=True, timeout=300,
+                        env={**__import__("os").environ, "JAX_PLATFORMS": "cpu"})
+  assert proc.returncode == 0, proc.stderr
+  assert proc.stdout.split() == ["0", "1", "1"], proc.stdout
