@@ -82,9 +82,10 @@ def write(path: Path, state: tuple[list[np.ndarray], list[str]], logs: list, met
 
 class Writer:
   """Writes checkpoints on one background thread, so that the device runs the next chunk while the
-  host compresses and writes the last one: written inline, a 20-seed Insert checkpoint on warp
-  (17.8 MB of state and all of the run's logs so far) held the GPU idle for a part of every chunk
-  that grows with the run (0.7-1.3 s on one core, results/NOTES.md). One write is in flight at a
+  host compresses and writes the last one: written inline, it held the device idle after every
+  chunk, for longer as the run's logs grow (a 20-seed Insert program's state is 17.8 MB on warp,
+  126 MB on mjx, and 256 kB of logs per chunk; compressing the mjx one with 1 to 100 chunks of logs
+  took 0.7-1.3 s on one CPU core, results/NOTES.md). One write is in flight at a
   time; `submit` first waits for the one before, so every chunk's checkpoint is written, in order,
   and a kill loses what it always lost (the chunk under way). `waited_s` is the time the training
   loop spent waiting on writes (the results' timing.checkpoint_wait_s). An error of a write
