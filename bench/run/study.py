@@ -69,8 +69,16 @@ def run(config: StudyConfig, jobs: list[Job], started: float | None = None) -> N
     else:   # merged into the backend's matrix, as `bench speed` does, never replacing its other points
       speed.physics_matrix(config.backend, tasks, tuple(int(b) for b in speed.DEFAULT_BATCHES.split(",")), 100,
                            out / f"{config.backend}.json", resume=config.resume)
+  # Every job to train is built and traced now, one after another, and its XLA compile started
+  # on a thread of its own: the later jobs' compiles run while the first trains (run_train.Prepared).
+  # So every job's physics buffers are allocated from the start (warp makes its Data when a program
+  # is traced; each is freed once its job has trained), not one after another as before.
+  ahead = {job.run_id: run_train.prepare(job, compile_now=True) for job in jobs
+           if not run_train.finished_already(job, root / "runs", run_train.checkpoint_path(
+               job, root / "runs", config.checkpoint_dir), config.resume)}
   for job in jobs:
-    run_train.train(job, root / "runs", config.checkpoint_dir, config.resume, progress=config.progress)
+    run_train.train(job, root / "runs", config.checkpoint_dir, config.resume, progress=config.progress,
+                    prepared=ahead.pop(job.run_id, None))
   written = build.leaderboard(str(root))
   print(f"wrote {len(written)} files under {load.results_root(str(root))}")
   for path in build.plots(str(root)):

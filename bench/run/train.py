@@ -9,12 +9,14 @@ the end writes one results file per algorithm.
 
 from __future__ import annotations
 
+import concurrent.futures
 import dataclasses
 import hashlib
 import json
 import logging
 import signal
 import sys
+import threading
 import time
 from pathlib import Path
 
@@ -102,27 +104,90 @@ def refuse_to_start_over(checkpoints: list[Path], resume: bool) -> None:
                      "pass --resume to continue from there, or delete the file(s) to start over")
 
 
+@dataclasses.dataclass(frozen=True)
+class Prepared:
+  """A job's Trainer, built, and its chunk program, traced and compiling on a background thread:
+  `bench run` prepares every job before the first one trains, so that the later jobs' XLA
+  compiles (30-60 s each for a study's family on a GPU) run on the host's idle cores while the
+  earlier ones train, instead of one after another between them (XLA compiles without holding
+  Python's GIL). The compiled program is the one `trainer.run_chunk` would compile on its first
+  call, for the state `trainer.init` makes (tests/bench/test_cli.py checks the curves agree)."""
+  trainer: Trainer
+  n_chunks: int
+  chunk: int
+  compiled: concurrent.futures.Future | None = None   # of (jax.stages.Compiled, loaded from the cache)
+
+  def program(self):
+    """(chunk program, whether it was loaded from JAX's compilation cache): the compiled one, once
+    its compile is done, or the jitted one, which compiles on its first call (None: not yet known)."""
+    return self.compiled.result() if self.compiled is not None else (self.trainer.run_chunk, None)
+
+
+def prepare(job: Job, compile_now: bool = False) -> Prepared:
+  """The job's Trainer, its memory checked, and (`compile_now`) its chunk program compiling in the
+  background. One device only: on several, the state's seed sharding comes from Trainer.init."""
+  cfg = job.config
+  # As few chunks of at most cfg.chunk updates as cover the run, all of one size (one compiled
+  # program); the last chunk overshoots by less than one update per chunk, and the overshoot
+  # is cut from the logs.
+  n_chunks = -(-cfg.updates // cfg.chunk)
+  chunk = -(-cfg.updates // n_chunks)
+  trainer = Trainer(dataclasses.replace(cfg, chunk=chunk), job.algos, job.tasks, job.backend, job.devices,
+                    share_world=job.share_world)
+  refuse_what_does_not_fit(trainer, job.devices)
+  if not compile_now or job.devices != 1:
+    return Prepared(trainer, n_chunks, chunk)
+  # Traced here, on the calling thread (tracing builds the backends' host-side objects, e.g. warp's
+  # FFI targets); only XLA's compile of the traced program runs on the thread.
+  lowered = trainer.run_chunk.lower(jax.eval_shape(trainer.init, jax.random.key(job.seed)))
+  return Prepared(trainer, n_chunks, chunk, _in_background(lowered.compile))
+
+
+def _in_background(compile_) -> concurrent.futures.Future:
+  """(compile_(), whether XLA loaded it from the cache), on a daemon thread: a run stopped while a
+  later job still compiles exits at once, rather than waiting for a program it will not run."""
+  future = concurrent.futures.Future()
+
+  def run():
+    hits = _CacheHits()
+    hits.start()
+    try:
+      future.set_result((compile_(), hits.hits > 0))
+    except BaseException as e:
+      future.set_exception(e)
+    finally:
+      hits.stop()
+  threading.Thread(target=run, name="compile", daemon=True).start()
+  return future
+
+
+def finished_already(job: Job, out_dir: Path, ckpt: Path, resume: bool) -> list[Path] | None:
+  """The job's results files, if --resume finds it finished: results are written only when a run
+  ends, and its checkpoint is deleted only after that, so a checkpoint beside results is a newer run
+  of the same id cut short (or one killed between the two), resumed, never taken as finished."""
+  finished = [Path(out_dir) / f"{algos.slug(spec)}_{job.run_id}.json" for spec in job.algos]
+  return finished if resume and not ckpt.exists() and all(p.exists() for p in finished) else None
+
+
 def train(job: Job, out_dir: Path | None = None, checkpoint_dir: Path | None = None,
-          resume: bool = False, progress: bool = True) -> list[Path]:
+          resume: bool = False, progress: bool = True, prepared: Prepared | None = None) -> list[Path]:
   """Train `job`, writing one results file per algorithm into `out_dir` (default: the runs/ of
   bench.run.paths.default_root()). Everything that can be checked is checked before the compile:
   the output folders, the run's lock (one process per run id), the checkpoint, the memory. SIGINT
-  and SIGTERM end it with RunInterrupted, naming the update reached and the resume command."""
+  and SIGTERM end it with RunInterrupted, naming the update reached and the resume command.
+  `prepared`: the job's `prepare`d trainer and program (bench run's), else built here."""
   out_dir = Path(out_dir) if out_dir is not None else paths.default_root() / "runs"
   ckpt = checkpoint_path(job, out_dir, checkpoint_dir)
   paths.check_writable(out_dir, "--out")
   paths.check_writable(ckpt.parent, "--checkpoint-dir")
   with lock.held(ckpt.with_suffix(".lock"), job.run_id), _Signals() as signals:
-    return _train(job, out_dir, ckpt, resume, progress, signals)
+    return _train(job, out_dir, ckpt, resume, progress, signals, prepared)
 
 
-def _train(job: Job, out_dir: Path, ckpt: Path, resume: bool, progress: bool, signals=None) -> list[Path]:
-  cfg = job.config
-  finished = [Path(out_dir) / f"{algos.slug(spec)}_{job.run_id}.json" for spec in job.algos]
-  # Results are written only when a run ends, and its checkpoint is deleted only after that: a
-  # checkpoint beside results is a newer run of the same id cut short (or one killed between the
-  # two), so it is resumed, never taken as finished.
-  if resume and not ckpt.exists() and all(p.exists() for p in finished):
+def _train(job: Job, out_dir: Path, ckpt: Path, resume: bool, progress: bool, signals=None,
+           prepared: Prepared | None = None) -> list[Path]:
+  finished = finished_already(job, out_dir, ckpt, resume)
+  if finished:
     print(f"{job.run_id}: finished already ({', '.join(p.name for p in finished)}); nothing to resume")
     return finished
   refuse_to_start_over([ckpt], resume)
@@ -132,17 +197,11 @@ def _train(job: Job, out_dir: Path, ckpt: Path, resume: bool, progress: bool, si
                           "give the run's own checkpoint, or delete it to start over")
   if resume and not ckpt.exists():
     refuse_other_arguments(job, ckpt)
-  # As few chunks of at most cfg.chunk updates as cover the run, all of one size (one compiled
-  # program); the last chunk overshoots by less than one update per chunk, and the overshoot
-  # is cut from the logs.
-  n_chunks = -(-cfg.updates // cfg.chunk)
-  chunk = -(-cfg.updates // n_chunks)
-  trainer = Trainer(dataclasses.replace(cfg, chunk=chunk), job.algos, job.tasks, job.backend, job.devices,
-                    share_world=job.share_world)
-  refuse_what_does_not_fit(trainer, job.devices)
+  prepared = prepared or prepare(job)
+  n_chunks, chunk = prepared.n_chunks, prepared.chunk
   done = [0]   # updates in `logs` so far, for the interrupt's message
   try:
-    return _run(job, trainer, out_dir, ckpt, resume, progress, n_chunks, chunk, done)
+    return _run(job, prepared, out_dir, ckpt, resume, progress, done)
   except BaseException as e:
     # The signal's exception, or whatever it became when it landed inside a host callback of the
     # compiled program (the mujoco backend's physics: XLA reports it as an INTERNAL error).
@@ -152,7 +211,8 @@ def _train(job: Job, out_dir: Path, ckpt: Path, resume: bool, progress: bool, si
     raise _interrupted(signum or signal.SIGINT, job, ckpt, done[0], n_chunks * chunk) from None
 
 
-def _run(job, trainer, out_dir, ckpt, resume, progress, n_chunks, chunk, done) -> list[Path]:
+def _run(job, prepared: Prepared, out_dir, ckpt, resume, progress, done) -> list[Path]:
+  trainer, n_chunks, chunk = prepared.trainer, prepared.n_chunks, prepared.chunk
   state = trainer.init(jax.random.key(job.seed))
   logs: list = []
   started = time.perf_counter()
@@ -210,9 +270,12 @@ def _run(job, trainer, out_dir, ckpt, resume, progress, n_chunks, chunk, done) -
   cache = _CacheHits()
   try:
     cache.start()
+    run_chunk = loaded = None
     while len(logs) < n_chunks:
-      t0 = time.perf_counter()
-      state, chunk_logs = trainer.run_chunk(state)
+      t0 = time.perf_counter()   # the first chunk's time includes waiting for its compile
+      if run_chunk is None:
+        run_chunk, loaded = prepared.program()
+      state, chunk_logs = run_chunk(state)
       chunk_logs = jax.device_get(chunk_logs)
       chunk_s.append(time.perf_counter() - t0)
       if compile_s is None:
@@ -241,7 +304,8 @@ def _run(job, trainer, out_dir, ckpt, resume, progress, n_chunks, chunk, done) -
             "this_session_s": round(session, 2), "chunks_this_session": len(logs) - resumed_at,
             "first_chunk_with_compile_s": round(compile_s or 0.0, 2),
             "chunk_s": [round(t, 3) for t in chunk_s], "checkpoint_wait_s": round(writer.waited_s, 2),
-            "first_chunk_from_cache": cache.hits > 0,
+            "first_chunk_from_cache": loaded if loaded is not None else cache.hits > 0,
+            "compiled_ahead": prepared.compiled is not None,   # its compile overlapped earlier jobs (bench run)
             "commits": commits,
             "sources": sources, "cards": cards, "session_devices": session_devices}
   written, summary = _write(job, trainer, logs, failure, state.params, timing, out_dir)
@@ -340,17 +404,20 @@ def _not_an_interrupt(record: logging.LogRecord) -> bool:
 
 class _CacheHits:
   """Counts the programs XLA loaded from JAX's persistent compilation cache (bench/__main__.py
-  turns it on) instead of compiling them: a first chunk that loaded the run's program did not
-  compile it, and its time says so (timing.first_chunk_from_cache)."""
+  turns it on) instead of compiling them, on the thread that starts it (another may be compiling
+  a later job's): a first chunk that loaded the run's program did not compile it, and its time says
+  so (timing.first_chunk_from_cache)."""
 
   def __init__(self):
     self.hits = 0
+    self._thread = None
 
   def _count(self, event: str, **_):
-    if event == "/jax/compilation_cache/cache_hits":
+    if event == "/jax/compilation_cache/cache_hits" and threading.current_thread() is self._thread:
       self.hits += 1
 
   def start(self):
+    self._thread = threading.current_thread()
     jax.monitoring.register_event_listener(self._count)
 
   def stop(self):

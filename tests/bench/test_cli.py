@@ -204,6 +204,7 @@ def test_a_full_study_on_a_cpu_says_so_before_it_trains(capsys, tmp_path, monkey
   """`bench run` without --quick where JAX has no GPU: a note (hours per family; --quick, --resume)
   before the first family trains; --quick gets none."""
   from bench.run import train
+  monkeypatch.setattr(train, "prepare", lambda *a, **k: None)         # nothing built or compiled ahead
   monkeypatch.setattr(train, "train", lambda *a, **k: sys.exit(3))   # stop where training would start
   for quick, noted in (([], True), (["--quick"], False)):
     with pytest.raises(SystemExit):

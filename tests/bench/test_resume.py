@@ -151,3 +151,23 @@ def test_a_checkpoint_that_does_not_fit_the_run_is_refused_in_words(tmp_path):
   renamed = [{"return": jnp.zeros((2, 3)), "solved": jnp.ones((2, 3))}]
   with pytest.raises(ValueError, match=r"logs does not fit this run \(leaf 1 is \['success'\], this code builds \['solved'\]\)"):
     checkpoint.load(path, {"mu": jnp.ones(2), "nu": jnp.ones(2)}, lambda n: renamed * n)
+
+
+def test_a_program_compiled_ahead_trains_as_the_jitted_one(tmp_path):
+  """bench run compiles every job's program on a thread before the first trains (run_train.Prepared):
+  the same bits as the program `Trainer.run_chunk` compiles on its first call."""
+  import argparse
+
+  from bench.cli import train as train_cli
+  from bench.run import train as run_train
+  parser = argparse.ArgumentParser().add_subparsers()
+  train_cli.add_parser(parser)
+  args = parser.choices["train"].parse_args(["--algo", "a2c", "--tasks", "reacher-2", "--backend", "mujoco",
+                                             "--seeds", "2", "--protocol", "parallel", "--num-envs", "2",
+                                             "--env-steps", "256"])
+  job = train_cli.job_from_args(args)
+  run_train.train(job, tmp_path / "jit", progress=False)
+  run_train.train(job, tmp_path / "ahead", progress=False, prepared=run_train.prepare(job, compile_now=True))
+  assert curves(tmp_path / "ahead") == curves(tmp_path / "jit")
+  timing = lambda d: [json.loads(p.read_text())["timing"]["compiled_ahead"] for p in d.glob("*.json")]
+  assert timing(tmp_path / "jit") == [False] and timing(tmp_path / "ahead") == [True]
