@@ -99,7 +99,7 @@ def _damaged(error: Exception) -> str:
 def stale_reason(run: Run) -> str | None:
   """Why a readable run is left out: made on a task (or family) linkarm no longer defines, or on
   another revision of a task (a different task: envs/task.py `revision`), or every seed went
-  non-finite before its first curve point (nothing to score)."""
+  non-finite before its first curve point, or no episode ended (nothing to score either way)."""
   unknown = [t for t in run.tasks if t not in envs.TASKS]
   if unknown:
     return f"made on {', '.join(unknown)}, which linkarm no longer defines"
@@ -108,6 +108,8 @@ def stale_reason(run: Run) -> str | None:
   if stale:
     return f"made on {', '.join(stale)}"
   if run.all_frozen():
+    if not run.nonfinite:   # no seed froze: the run ended before any of its episodes did
+      return "no episode ended within its budget (nothing to score): give it more env steps or episodes"
     return "every seed went non-finite before its first curve point (see its 'nonfinite' entries)"
   return None
 

@@ -41,9 +41,12 @@ def test_a_run_whose_every_seed_diverged_at_once_is_left_out(tmp_path):
   dead = fake_run("distral-1col", seeds=2)
   for c in dead["curves"].values():
     c["success"] = c["return"] = [[None] * len(c["episodes"])] * 2
-  write(tmp_path, "dead", dead)
-  runs, [left] = load.load_runs(tmp_path)
-  assert runs == [] and left.file == "runs/dead.json" and "non-finite before its first curve point" in left.reason
+  write(tmp_path, "short", dead)   # no seed froze: its budget ended before any episode did
+  write(tmp_path, "dead", {**dead, "nonfinite": [{"seed": s, "update": 1, "tasks": []} for s in (0, 1)]})
+  runs, [dead_left, short_left] = load.load_runs(tmp_path)
+  assert runs == [] and dead_left.file == "runs/dead.json"
+  assert "non-finite before its first curve point" in dead_left.reason
+  assert short_left.file == "runs/short.json" and "no episode ended" in short_left.reason
 
 
 def test_the_study_budget_is_part_of_the_protocol():
