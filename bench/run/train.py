@@ -116,6 +116,7 @@ class Prepared:
   n_chunks: int
   chunk: int
   compiled: concurrent.futures.Future | None = None   # of (jax.stages.Compiled, loaded from the cache)
+  traced_s: float = 0.0   # tracing it ahead took this long: counted in the run's wall time, as a jit's first call counts it
 
   def program(self):
     """(chunk program, whether it was loaded from JAX's compilation cache): the compiled one, once
@@ -139,8 +140,9 @@ def prepare(job: Job, compile_now: bool = False) -> Prepared:
     return Prepared(trainer, n_chunks, chunk)
   # Traced here, on the calling thread (tracing builds the backends' host-side objects, e.g. warp's
   # FFI targets); only XLA's compile of the traced program runs on the thread.
+  started = time.perf_counter()
   lowered = trainer.run_chunk.lower(jax.eval_shape(trainer.init, jax.random.key(job.seed)))
-  return Prepared(trainer, n_chunks, chunk, _in_background(lowered.compile))
+  return Prepared(trainer, n_chunks, chunk, _in_background(lowered.compile), time.perf_counter() - started)
 
 
 def _in_background(compile_) -> concurrent.futures.Future:
@@ -215,7 +217,7 @@ def _run(job, prepared: Prepared, out_dir, ckpt, resume, progress, done) -> list
   trainer, n_chunks, chunk = prepared.trainer, prepared.n_chunks, prepared.chunk
   state = trainer.init(jax.random.key(job.seed))
   logs: list = []
-  started = time.perf_counter()
+  started = time.perf_counter() - prepared.traced_s
   compile_s = None
   # What a resumed checkpoint ran before. "sources" (results.source_hash) names the code where the
   # commit cannot (the GPU machine's copy has a stale .git); checkpoints before it lack it.
@@ -278,8 +280,8 @@ def _run(job, prepared: Prepared, out_dir, ckpt, resume, progress, done) -> list
       state, chunk_logs = run_chunk(state)
       chunk_logs = jax.device_get(chunk_logs)
       chunk_s.append(time.perf_counter() - t0)
-      if compile_s is None:
-        compile_s = chunk_s[0]
+      if compile_s is None:   # with the tracing done ahead, as a jitted first call's time holds it
+        compile_s = chunk_s[0] + prepared.traced_s
       logs.append(chunk_logs)
       done[0] = len(logs) * chunk
       if len(logs) < n_chunks:   # every run can be resumed after a kill (--resume)

@@ -169,5 +169,7 @@ def test_a_program_compiled_ahead_trains_as_the_jitted_one(tmp_path):
   run_train.train(job, tmp_path / "jit", progress=False)
   run_train.train(job, tmp_path / "ahead", progress=False, prepared=run_train.prepare(job, compile_now=True))
   assert curves(tmp_path / "ahead") == curves(tmp_path / "jit")
-  timing = lambda d: [json.loads(p.read_text())["timing"]["compiled_ahead"] for p in d.glob("*.json")]
-  assert timing(tmp_path / "jit") == [False] and timing(tmp_path / "ahead") == [True]
+  [jit], [ahead] = ([json.loads(p.read_text())["timing"] for p in (tmp_path / d).glob("*.json")] for d in ("jit", "ahead"))
+  assert not jit["compiled_ahead"] and ahead["compiled_ahead"]
+  # The tracing done ahead is the run's time too, in its first chunk's, as a jitted first call holds it.
+  assert ahead["first_chunk_with_compile_s"] > ahead["chunk_s"][0] and ahead["wall_s"] >= ahead["first_chunk_with_compile_s"]
