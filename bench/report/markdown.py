@@ -487,11 +487,37 @@ def study_lines(runs, speed_docs=()) -> list[str]:
   return out
 
 
+def program_time_lines(runs) -> list[str]:
+  """Per training program whose files record its chunks' times (since 2026-12-24): where its last
+  session's time went: the first chunk (tracing, compile or its wait, the first updates), the later
+  chunks, and the waits on checkpoint writes; a program's files share one timing, so its first is read."""
+  seen: dict = {}
+  for r in sorted(runs, key=lambda r: (r.backend, labels.family_order(r.family or ""), r.file)):
+    if "chunk_s" in r.timing and not r.reduced:
+      seen.setdefault((r.backend, r.program), r)
+  if not seen:
+    return []
+  rows = []
+  for r in seen.values():
+    t, later = r.timing, r.timing["chunk_s"][1:]
+    compile_how = ("loaded from the cache" if t.get("first_chunk_from_cache") else "compiled") + (
+        ", ahead" if t.get("compiled_ahead") else "")
+    rows.append([f"`{r.backend}`", r.family or "+".join(r.tasks), "+".join(r.together), f"{r.protocol.per_update}",
+                 r.cards[-1], f"{t['this_session_s']:.0f}", f"{t['first_chunk_with_compile_s']:.1f} ({compile_how})",
+                 f"{len(later)} x {np.median(later):.2f}" if later else "-", f"{t.get('checkpoint_wait_s', 0):.1f}"])
+  return (["## Where each program's time went", "",
+           "The last session of each training program: its first chunk (tracing, the compile or the wait for it, "
+           "the first updates), its later chunks (count x median s) and the time its loop waited on checkpoint writes; "
+           "`per update`: episodes (paper protocol) or envs (parallel) per task and seed.", ""]
+          + _table(["backend", "family", "algorithms", "per update", "card", "session s", "first chunk s", "later chunks",
+                    "checkpoint waits s"], rows) + [""])
+
+
 def speed_md(res: Results) -> str:
   study = study_lines(res.runs, res.speed)
   body = (["## The study's training time", "", "Each family's algorithms train in one program (its wall time, "
            "compile included, is in every run file of it: `timing.wall_s`); families run one after another.", ""]
-          + study + [""] if study else []) + speed_tables.speed_tables(list(res.speed))
+          + study + [""] if study else []) + program_time_lines(res.runs) + speed_tables.speed_tables(list(res.speed))
   return "\n".join(["# Speed", "", DO_NOT_EDIT.format(where=_where(res)), ""] + (body or ["No speed results yet.", ""])).rstrip() + "\n"
 
 

@@ -102,6 +102,7 @@ class Run:
   wall_s: float | None = None       # the training program's wall time over its sessions
   together: tuple[str, ...] = ()    # the algorithms of that program (one wall time for all)
   created: str = ""                 # when the results file was written (ISO 8601, UTC)
+  timing: Mapping = dataclasses.field(default_factory=lambda: MappingProxyType({}))   # the file's `timing` (where the time went)
 
   @classmethod
   def from_doc(cls, doc: dict, file: str = "") -> "Run":
@@ -136,7 +137,7 @@ class Run:
                curves=MappingProxyType({t: Curves.from_doc(doc["curves"][t]) for t in tasks if t in doc.get("curves", {})}),
                command=doc.get("command", ""), wall_s=(doc.get("timing") or {}).get("wall_s"),
                together=tuple((doc.get("timing") or {}).get("trained_together") or (doc["algo"],)),
-               created=doc.get("created", ""))
+               created=doc.get("created", ""), timing=MappingProxyType(dict(doc.get("timing") or {})))
 
   @property
   def program(self) -> str:

@@ -369,3 +369,18 @@ def test_a_run_of_an_algorithm_not_installed_here_reads_at_the_studys_batch():
                                          "env_steps": envs.FAMILIES["reacher"].study_env_steps}))
   assert "their-algo" not in algos.ALGOS and algos.study_num_envs("their-algo") == 64
   assert views.in_study(run(64)) and not views.in_study(run(512))
+
+
+def test_where_each_programs_time_went_is_read_from_its_chunk_times():
+  """details/speed.md: one row per program whose files record their chunks' times (the older files
+  do not, and are no row), from the first of its files; a program's algorithms are its files'."""
+  from bench.report import markdown
+  timing = {"wall_s": 30.0, "this_session_s": 30.0, "first_chunk_with_compile_s": 20.0, "chunk_s": [19.5, 4.0, 6.0, 5.0],
+            "checkpoint_wait_s": 0.4, "first_chunk_from_cache": False, "compiled_ahead": True,
+            "trained_together": ["a2c", "mtac"], "cards": ["NVIDIA H100 80GB HBM3"]}
+  runs = [Run.from_doc(fake_run(a, family="insert", backend="warp", run_id=f"insert_warp_full_{h}", timing=t))
+          for a, h, t in (("a2c", "abcd", timing), ("mtac", "abcd", timing), ("a2c", "old1", {"wall_s": 9.0}))]
+  table = markdown.program_time_lines(runs)
+  rows = [l for l in table if l.startswith("| `warp`")]
+  assert rows == ["| `warp` | insert | a2c+mtac | 1 | NVIDIA H100 80GB HBM3 | 30 | 20.0 (compiled, ahead) | 3 x 5.00 | 0.4 |"]
+  assert markdown.program_time_lines(runs[2:]) == []
