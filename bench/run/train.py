@@ -111,7 +111,7 @@ class Prepared:
   compiles (30-60 s each for a study's family on a GPU) run on the host's idle cores while the
   earlier ones train, instead of one after another between them (XLA compiles without holding
   Python's GIL). The compiled program is the one `trainer.run_chunk` would compile on its first
-  call, for the state `trainer.init` makes (tests/bench/test_cli.py checks the curves agree)."""
+  call, for the state `trainer.init` makes (tests/bench/test_resume.py checks the curves agree)."""
   trainer: Trainer
   n_chunks: int
   chunk: int
