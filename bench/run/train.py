@@ -14,6 +14,7 @@ import dataclasses
 import hashlib
 import json
 import logging
+import os
 import signal
 import sys
 import threading
@@ -145,6 +146,12 @@ def prepare(job: Job, compile_now: bool = False) -> Prepared:
   return Prepared(trainer, n_chunks, chunk, _in_background(lowered.compile), time.perf_counter() - started)
 
 
+# XLA compiles at once at most this many programs ahead: a compile takes a core and GBs of host
+# memory, so a 2-core, 24-GiB machine compiles one at a time (still beside the training), a GPU
+# host of 16 cores four.
+_COMPILES = threading.BoundedSemaphore(max(1, (os.cpu_count() or 1) // 4))
+
+
 def _in_background(compile_) -> concurrent.futures.Future:
   """(compile_(), whether XLA loaded it from the cache), on a daemon thread: a run stopped while a
   later job still compiles exits at once, rather than waiting for a program it will not run."""
@@ -154,7 +161,8 @@ def _in_background(compile_) -> concurrent.futures.Future:
     hits = _CacheHits()
     hits.start()
     try:
-      future.set_result((compile_(), hits.hits > 0))
+      with _COMPILES:
+        future.set_result((compile_(), hits.hits > 0))
     except BaseException as e:
       future.set_exception(e)
     finally:
