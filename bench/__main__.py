@@ -77,6 +77,7 @@ class _Stdout:
 
 
 CACHE_ENV = "JAX_COMPILATION_CACHE_DIR"
+CACHE_MAX_BYTES = 2 * 2**30
 
 
 def compilation_cache_dir() -> str | None:
@@ -97,6 +98,8 @@ def main(argv=None) -> int:
   if CACHE_ENV not in os.environ and (folder := compilation_cache_dir()):   # JAX reads its variable itself
     import jax
     jax.config.update("jax_compilation_cache_dir", folder)
+    # JAX's default keeps every program forever; a few MB each, the least recently used go past 2 GiB.
+    jax.config.update("jax_compilation_cache_max_size", CACHE_MAX_BYTES)
   if not isinstance(sys.stdout, _Stdout) and hasattr(sys.stdout, "fileno"):
     try:
       sys.stdout.fileno()

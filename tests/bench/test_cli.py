@@ -244,6 +244,20 @@ def test_compiled_programs_are_cached_under_the_users_cache_unless_jax_is_told_o
   assert compilation_cache_dir() == str(tmp_path / "mine")
   monkeypatch.setenv("JAX_COMPILATION_CACHE_DIR", "")   # JAX's own way to turn it off
   assert compilation_cache_dir() is None
+  # A command turns it on, bounded, where the variable does not choose (restored after: JAX's config is global).
+  import jax
+
+  from bench.__main__ import CACHE_MAX_BYTES
+  monkeypatch.delenv("JAX_COMPILATION_CACHE_DIR")
+  monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path))
+  before = jax.config.jax_compilation_cache_dir, jax.config.jax_compilation_cache_max_size
+  try:
+    assert main(["envs"]) == 0
+    assert jax.config.jax_compilation_cache_dir == str(tmp_path / "linkarm" / "jax")
+    assert jax.config.jax_compilation_cache_max_size == CACHE_MAX_BYTES
+  finally:
+    jax.config.update("jax_compilation_cache_dir", before[0])
+    jax.config.update("jax_compilation_cache_max_size", before[1])
 
 
 def test_a_program_loaded_from_the_compilation_cache_is_counted(tmp_path):

@@ -23,7 +23,7 @@ def test_render_writes_a_gif_with_one_frame_per_step(tmp_path):
   assert any((f != frames[0]).any() for f in frames[1:])   # the arm moved
 
 
-def test_every_seeds_parameters_are_saved_and_render_reads_any_seed(tmp_path, capsys):
+def test_every_seeds_parameters_are_saved_and_render_reads_any_seed(tmp_path):
   import jax
   import numpy as np
 
