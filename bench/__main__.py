@@ -95,9 +95,9 @@ def compilation_cache_dir() -> str | None:
 
 def main(argv=None) -> int:
   args = build_parser().parse_args(argv)
-  if CACHE_ENV not in os.environ and (folder := compilation_cache_dir()):   # JAX reads its variable itself
+  if CACHE_ENV not in os.environ:   # set, JAX reads its variable itself
     import jax
-    jax.config.update("jax_compilation_cache_dir", folder)
+    jax.config.update("jax_compilation_cache_dir", compilation_cache_dir())
     # JAX's default keeps every program forever; a few MB each, the least recently used go past 2 GiB.
     jax.config.update("jax_compilation_cache_max_size", CACHE_MAX_BYTES)
   if not isinstance(sys.stdout, _Stdout) and hasattr(sys.stdout, "fileno"):
