@@ -56,7 +56,8 @@ class LinkArmEnv(Env):
     return start(self.task, self.physics.init(qpos, qvel), qpos, qvel)
 
   def step(self, state: State, action: jax.Array) -> State:
-    pipeline_state = self.physics.step(state.pipeline_state, checked_action(self.task, action))
+    ctrl = self.task.controls(self.physics.qpos(state.pipeline_state), checked_action(self.task, action))
+    pipeline_state = self.physics.step(state.pipeline_state, ctrl)
     qpos, qvel = self.physics.qpos(pipeline_state), self.physics.qvel(pipeline_state)
     return advance(self.task, state, pipeline_state, qpos, qvel, self.time_limit, finite(action))
 

@@ -7,9 +7,12 @@ object is the target, and the task is that sentence and nothing more (revision 4
 also asked for the ball to be carried to a goal, which no learner ever solved: envs/README.md).
 
 The gripper: the last link ends in a palm with two fingers 4 cm long pointing along the link, one
-fixed at local y = +3 cm and one on a slide joint (0 to 4 cm towards the other) driven by one
-extra motor (1 N at |ctrl| = 1, which closes it in 2-3 control steps). Open, the fingers leave
-5 cm between them for the 3 cm ball: 1 cm of slack on either side.
+fixed at local y = +3 cm and one on a slide joint (0 to 4 cm towards the other) driven by a motor
+(1 N at |ctrl| = 1, which closes it in 2-3 control steps). The agent does not drive that motor: the
+gripper closes by reflex (`controls`) while the ball's centre lies between the fingers, less than
+REFLEX_DEPTH in from the palm, and opens otherwise, so the action is the arm's joint torques alone,
+as the paper's is (revision 6). Open, the fingers leave 5 cm between them for the 3 cm ball: 1 cm of
+slack on either side.
 The ball (1.5 cm radius, about 14 g) rests at BALL_START = (0.36, 0), 90% of the arm's reach. It
 slides in the plane on two slide joints with 2 N*s/m of damping, standing in for friction with the
 table: a brush with the arm moves it a few mm, not out of reach. Arm, palm and fingers collide
@@ -55,6 +58,7 @@ FINGER_GEAR = 1.0          # N at |ctrl| = 1
 HOLD_CLOSURE = 2 * (HALF_WIDTH - FINGER_RADIUS) - 2 * BALL_RADIUS - 0.001
 APPROACH_TOLERANCE = 35 / 180 * 3.141592653589793   # rad, either side of the radial direction
 HOLD_STEPS = 3             # control steps in a row the ball must be held
+REFLEX_DEPTH = 0.03        # m: the reflex closes on a ball between the fingers this far in from the palm
 # The base angle at reset, on one side of the ball only (revision 5; was [2pi/3, 4pi/3], both sides):
 # the gripper is not mirror-symmetric (one finger fixed, one sliding), so the approach that works
 # turning clockwise fails as its mirror image, and ppo seeds that learned the short way round from
@@ -69,14 +73,17 @@ class GraspSpec(TaskSpec):
   n_extras = 4
   study_episodes = 5000   # the paper's budget for this family
   study_env_steps = 5_120_000   # 5000 updates of 64 envs x 16 steps, as Insert's (envs/insert.py)
-  n_extra_actions = 1
+  # The gripper closes by reflex (`controls`), so the action is the arm's torques alone, as the
+  # paper's ("driving forces, which change the angular velocities of the robot arm").
+  n_reflex_controls = 1
   success_steps = HOLD_STEPS
   # 2: holding needs 9 mm of finger closure (was 5 mm, which no squeeze needed); 3: the ball must
   # lie between the fingers where they are, not where the open gripper's were; 4: the paper's task
   # (grasp the object, which is the target, at an appropriate angle, held 3 steps; no carrying),
   # a wider mouth, a damped ball within easy reach, 0.3 N*m arm motors, 120 steps; 5: starts on one
-  # side of the ball (START_BASE).
-  revision = 5
+  # side of the ball (START_BASE); 6: the gripper closes by reflex when the ball is between the
+  # fingers (no gripper action: with one, the paper's four learned no close in the study's budget).
+  revision = 6
 
   @property
   def target(self):
@@ -120,8 +127,20 @@ class GraspSpec(TaskSpec):
     tip, heading = self.tip(qpos)
     return tip + FINGER_LENGTH / 2 * jnp.stack([jnp.cos(heading), jnp.sin(heading)])
 
+  def controls(self, qpos, action):
+    """The arm's motors from the action; the gripper's by reflex: closing while the ball lies
+    between the fingers, opening otherwise (revision 6; envs/README.md says why)."""
+    tip, heading = self.tip(qpos)
+    depth = jnp.dot(self.ball(qpos) - tip, jnp.stack([jnp.cos(heading), jnp.sin(heading)]))
+    close = self.between(qpos) & (depth < REFLEX_DEPTH)
+    return jnp.concatenate([action, jnp.where(close, 1.0, -1.0)[None]])
+
   def held(self, qpos):
     """The ball between the fingers where they are, the sliding finger closed on it."""
+    return self.between(qpos) & (qpos[self.n_links] > HOLD_CLOSURE)
+
+  def between(self, qpos):
+    """The ball's centre between the fingers where they are, in the palm's frame."""
     tip, heading = self.tip(qpos)
     dx, dy = self.ball(qpos) - tip
     c, s = jnp.cos(heading), jnp.sin(heading)
@@ -130,9 +149,8 @@ class GraspSpec(TaskSpec):
     # the fixed one at +HALF_WIDTH, so the open gripper's band would also admit a ball pushed
     # along the outside of a closed finger.
     finger = qpos[self.n_links]
-    between = ((local_x > 0) & (local_x < FINGER_LENGTH + BALL_RADIUS / 3)
-               & (local_y > -HALF_WIDTH + finger) & (local_y < HALF_WIDTH))
-    return between & (finger > HOLD_CLOSURE)
+    return ((local_x > 0) & (local_x < FINGER_LENGTH + BALL_RADIUS / 3)
+            & (local_y > -HALF_WIDTH + finger) & (local_y < HALF_WIDTH))
 
   def approach_error(self, qpos):
     """The gripper's heading less the radial direction to the ball (rad, in [-pi, pi))."""

@@ -3,8 +3,8 @@
 Every task of a family maps into the layout of that family's 4-link arm: joint slot i always
 holds joint i (cos, sin, velocity) and a missing joint's slot holds zeros; the tail (target,
 fingertip-to-target, extras) follows at the same place for every link count. Actions likewise:
-slot i drives joint i, then the family's extra actuators (the gripper); `action_mask` marks the
-dimensions a task really has.
+slot i drives joint i, then any extra actions a family adds (none today: Grasp's gripper closes by
+reflex); `action_mask` marks the dimensions a task really has.
 """
 
 from __future__ import annotations

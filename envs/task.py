@@ -39,7 +39,10 @@ class TaskSpec(abc.ABC):
   success_radius: float = 0.02   # m
   family: ClassVar[str] = ""
   n_extras: ClassVar[int] = 0         # size of the family's observation extras
-  n_extra_actions: ClassVar[int] = 0  # actuators beyond the N joint motors (the gripper)
+  n_extra_actions: ClassVar[int] = 0  # actuators beyond the N joint motors that the agent drives
+  # Actuators after the agent's that the task drives itself from the state (Grasp's reflex
+  # gripper): in the model, not in the action; `controls` appends their commands.
+  n_reflex_controls: ClassVar[int] = 0
   # Bump on any change that alters what a result on the task means (model, reward, success, reset):
   # runs record it, and the leaderboard leaves out runs of another revision (bench/leaderboard.py).
   revision: ClassVar[int] = 1
@@ -99,6 +102,11 @@ class TaskSpec(abc.ABC):
     control steps in a row."""
     return distance < self.success_radius
 
+  def controls(self, qpos: jax.Array, action: jax.Array) -> jax.Array:
+    """The model's ctrl for one control step: the agent's action (clipped), then the commands of
+    the `n_reflex_controls` actuators the task drives itself, from the qpos the step starts in."""
+    return action
+
   def penalised_distance(self, qpos: jax.Array, distance: jax.Array) -> jax.Array:
     """What the reward charges k per metre for: the effector-to-target distance by default."""
     return distance
@@ -108,11 +116,12 @@ class TaskSpec(abc.ABC):
     """Refuses, naming the spec attribute at fault, a model or spec whose sizes disagree (a new
     family's `n_extras`, `n_extra_actions` or `initial_state` off by some entries would otherwise
     fail deep inside a backend, or only when training pads the observation)."""
-    if mj_model.nu != self.action_size:
+    if mj_model.nu != self.action_size + self.n_reflex_controls:
       raise ValueError(
-          f"{self.name}: the MJCF has {mj_model.nu} actuators but the spec says {self.action_size} "
-          f"({self.n_links} joint motors + n_extra_actions = {self.n_extra_actions}); set "
-          f"n_extra_actions to {mj_model.nu - self.n_links}")
+          f"{self.name}: the MJCF has {mj_model.nu} actuators but the spec says "
+          f"{self.action_size + self.n_reflex_controls} ({self.n_links} joint motors + n_extra_actions = "
+          f"{self.n_extra_actions} + n_reflex_controls = {self.n_reflex_controls}); n_extra_actions (those "
+          f"the agent drives) + n_reflex_controls (those the task drives) must be {mj_model.nu - self.n_links}")
     qpos, qvel = jax.eval_shape(self.initial_state, jax.random.key(0))
     if qpos.shape != (mj_model.nq,) or qvel.shape != (mj_model.nv,):
       raise ValueError(

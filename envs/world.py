@@ -132,7 +132,8 @@ class SharedWorld:
 
   def step(self, joint, states: tuple[State, ...], actions) -> tuple[object, tuple[State, ...]]:
     """One control step of every task: `actions` holds one action per task."""
-    ctrl = jnp.concatenate([checked_action(t, a) for t, a in zip(self.tasks, actions, strict=True)])
+    ctrl = jnp.concatenate([t.controls(q, checked_action(t, a))
+                            for t, a, (q, _) in zip(self.tasks, actions, self._split(joint), strict=True)])
     joint = self.physics.step(joint, ctrl)
     return joint, tuple(advance(t, s, (), q, v, action_finite=finite(a))
                         for t, s, a, (q, v) in zip(self.tasks, states, actions, self._split(joint), strict=True))

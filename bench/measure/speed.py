@@ -71,6 +71,8 @@ def measure_physics(task: str, backend: str, batch: int, steps: int) -> dict:
   def raw(keys, ctrl):
     qpos, qvel = jax.vmap(env.task.initial_state)(keys)
     state = jax.vmap(env.physics.init)(qpos, qvel)
+    # The bare physics takes every actuator's control: the task's own (Grasp's reflex) held at 0.
+    ctrl = jnp.pad(ctrl, ((0, 0), (0, env.mj_model.nu - env.action_size)))
     state = jax.lax.fori_loop(0, steps, lambda _, s: jax.vmap(env.physics.step)(s, ctrl), state)
     return jax.vmap(env.physics.qpos)(state), jax.vmap(env.physics.qvel)(state)
 

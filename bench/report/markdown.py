@@ -24,8 +24,10 @@ FINAL = (f"Final success: the mean of the last {stats.FINAL_FRACTION:.0%} of eac
          "[95% bootstrap CI over seeds] (expanded percentile intervals, `bench/report/stats.py`)")
 # The repository README's headline: this backend's runs (MuJoCo C, the reference physics every
 # other backend is checked against: `bench parity`), where it has any; else the backend label
-# whose runs fill the most cells (so one whole study on a GPU backend beats a partial one).
+# whose runs fill the most cells (so one whole study on a GPU backend beats a partial one), a tie
+# going to the backend label of the README's GPU command (`--backend warp --share-world`).
 HEADLINE_BACKEND = "mujoco"
+GPU_BACKEND = "warp (one world)"
 PROTOCOL_WORDS = {"parallel": "the parallel protocol", "paper": "the paper's protocol"}
 README_LINES = 80   # results/README.md: one screen
 README_START, README_END = "<!-- headline: written by `python -m bench leaderboard` -->", "<!-- /headline -->"
@@ -177,14 +179,14 @@ def _families(runs) -> list[str]:
 def readme_headline(res: Results) -> str:
   """A short table for the repository's README: per algorithm, final success over each family's
   three tasks (mean of the per-task means) on HEADLINE_BACKEND, else on the backend label with the
-  most (algorithm, task) cells (the first of a tie), under the parallel protocol where it has runs,
+  most (algorithm, task) cells (GPU_BACKEND's in a tie, else the first), under the parallel protocol where it has runs,
   else the paper's."""
   runs = res.runs
   present = views.backends(runs, label=True)
   # The study's protocol (parallel, `bench run`'s default) where it has runs, else the paper's.
   tables = {b: next(((k, c) for k in ("parallel", "paper") if (c := views.headline(runs, b, k))), ("paper", {}))
             for b in ([HEADLINE_BACKEND] if HEADLINE_BACKEND in present else present)}
-  backend = max(tables, key=lambda b: len(tables[b][1]), default=None)
+  backend = max(tables, key=lambda b: (len(tables[b][1]), b == GPU_BACKEND), default=None)
   kind, cells = tables.get(backend, ("paper", {}))
   if not cells:
     return "No full runs yet.\n"

@@ -16,7 +16,7 @@ def test_a_revised_task_changes_the_run_id_and_only_then():
   cfg = algos.Config(seeds=1, episodes=5)
   reacher, grasp = (Job(cfg, ("a2c",), tuple(f"{f}-{n}" for n in (2, 3, 4)), "mjx") for f in ("reacher", "grasp"))
   assert reacher.task_revisions == {"reacher-2": 2, "reacher-3": 2, "reacher-4": 2}
-  assert grasp.task_revisions == {"grasp-2": 5, "grasp-3": 5, "grasp-4": 5}
+  assert grasp.task_revisions == {"grasp-2": 6, "grasp-3": 6, "grasp-4": 6}
   import hashlib   # the id of revision-1 tasks is what it was before revisions existed; revised ones hash them
   for job in (reacher, grasp):
     legacy = hashlib.sha1(json.dumps([cfg.to_dict(), job.tasks, 0, ("a2c",)], sort_keys=True).encode()).hexdigest()[:8]

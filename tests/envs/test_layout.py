@@ -43,8 +43,6 @@ def test_action_padding_round_trips_and_masks(name):
   mask = layout.action_mask(task)
   assert np.all(np.asarray(padded)[~mask] == 0) and np.all(np.asarray(padded)[mask] != 0)
   np.testing.assert_array_equal(layout.unpad_action(task, padded), action)
-  if task.family == "grasp":   # the gripper is always the last padded slot
-    assert float(padded[-1]) == task.action_size
 
 
 def test_wrong_size_is_a_clear_error():

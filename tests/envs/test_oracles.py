@@ -8,9 +8,10 @@ numbers measured). Against them, zero actions and uniform random actions in [-1,
 on under 5% of episodes (success is not free; Reacher's random rate, 2-4%, comes closest),
 and no reset may start inside the success region.
 
-Every controller is a list of joint-space waypoints (a pose of the arm's joints, a gripper command,
-and how close the arm must come before it moves on to the next), tracked by saturated PD control;
-a family's controller is only its `plan`. Success is judged after the rollout by the task's own
+Every controller is a list of joint-space waypoints (a pose of the arm's joints and how close the
+arm must come before it moves on to the next), tracked by saturated PD control; a family's
+controller is only its `plan` (Grasp's gripper closes by the task's own reflex, `TaskSpec.controls`,
+which every rollout here applies as the env does). Success is judged after the rollout by the task's own
 code (`TaskSpec.reward` with its streak), so the oracles test the tasks' success tests too.
 
 Run `python tests/envs/test_oracles.py` for the table of success rates and step percentiles.
@@ -33,7 +34,7 @@ from envs import grasp
 from envs.arm import FRAME_SKIP
 
 RESETS = 200
-FREE_EPISODES = 1000   # zero and random actions: cheap open-loop rollouts, so a tighter estimate
+FREE_EPISODES = 1000   # zero and random actions: cheap batched rollouts, so a tighter estimate
 NOISE = 0.3
 KP, KD = 15.0, 1.2     # per rad and per rad/s, of |ctrl| = 1: saturated far away, damped near the pose
 
@@ -42,7 +43,6 @@ KP, KD = 15.0, 1.2     # per rad and per rad/s, of |ctrl| = 1: saturated far awa
 class Waypoint:
   q: np.ndarray        # the arm's joint angles (rad)
   tolerance: float     # rad: move on once every joint is this close (the last waypoint is held)
-  grip: float = -1.0   # the gripper's command (Grasp): -1 open, +1 closed
 
 
 # --- planar kinematics in numpy (envs.arm.ArmSpec.tip_pose; the planners call it thousands of times)
@@ -133,7 +133,8 @@ def plan_grasp(spec, q):
 @functools.cache
 def _grasp(spec, side):
   """Fold, swing round, unfold to a pre-grasp behind the ball, approach head on along the radial
-  direction (the prescribed one; the 2-link arm's heading is set by its elbow), close, hold."""
+  direction (the prescribed one; the 2-link arm's heading is set by its elbow) and hold there while
+  the gripper's reflex closes on the ball."""
   n, length, ball = spec.n_links, spec.arm.link_length, np.asarray(grasp.BALL_START)
   radial = np.arctan2(ball[1], ball[0])
   heading = None if n == 2 else radial
@@ -146,7 +147,7 @@ def _grasp(spec, side):
                     length, heading, offset=grasp.FINGER_LENGTH / 2)
     approach.append(guess)
   return ([Waypoint(folded(approach[0]), 0.6), Waypoint(approach[0], 0.05)]
-          + [Waypoint(p, 0.1) for p in approach[1:-1]] + [Waypoint(q_grasp, 0.05), Waypoint(q_grasp, 0.0, grip=1.0)])
+          + [Waypoint(p, 0.1) for p in approach[1:-1]] + [Waypoint(q_grasp, 0.0)])
 
 
 PLANS = {"reacher": plan_reacher, "insert": plan_insert, "grasp": plan_grasp}
@@ -160,22 +161,25 @@ def resets(spec, count, seed=0):
 
 
 def run(spec, qpos, qvel, controller, steps=None):
-  """Every reset's episode on MuJoCo C: (qpos, qvel) after each control step, [B, T, nq]."""
+  """Every reset's episode on MuJoCo C, closed loop: at each control step the controller's action,
+  then the task's own controls from it (`TaskSpec.controls`: the clip, Grasp's reflex), held for the
+  step's substeps (mujoco.rollout over the batch). (qpos, qvel) after each control step, [B, T, nq]."""
   model = mujoco.MjModel.from_xml_string(spec.mjcf())
+  data = mujoco.MjData(model)
+  full = mujoco.mjtState.mjSTATE_FULLPHYSICS
+  state = np.empty((len(qpos), mujoco.mj_stateSize(model, full)))
+  for i, (q, v) in enumerate(zip(qpos, qvel)):
+    data.qpos[:], data.qvel[:] = q, v
+    mujoco.mj_getState(model, data, state[i], full)
+  controls = jax.jit(jax.vmap(lambda q, a: spec.controls(q, jnp.clip(a, -1.0, 1.0))))
   steps = steps or spec.episode_length
-  datas = [mujoco.MjData(model) for _ in qpos]
-  for d, q, v in zip(datas, qpos, qvel):
-    d.qpos[:], d.qvel[:] = q, v
-  out_q, out_v = np.empty((len(datas), steps, model.nq)), np.empty((len(datas), steps, model.nv))
+  out = np.empty((len(qpos), steps, state.shape[1]))
   for t in range(steps):
-    q = np.stack([d.qpos for d in datas])
-    v = np.stack([d.qvel for d in datas])
-    ctrl = controller(t, q, v)
-    for i, d in enumerate(datas):
-      d.ctrl[:] = ctrl[i]
-      mujoco.mj_step(model, d, nstep=FRAME_SKIP)
-      out_q[i, t], out_v[i, t] = d.qpos, d.qvel
-  return out_q, out_v
+    q, v = state[:, 1:1 + model.nq], state[:, 1 + model.nq:1 + model.nq + model.nv]
+    ctrl = np.asarray(controls(jnp.asarray(q, jnp.float32), jnp.asarray(controller(t, q, v), jnp.float32)), np.float64)
+    state = mj_rollout.rollout(model, data, state, np.repeat(ctrl[:, None], FRAME_SKIP, axis=1))[0][:, -1]
+    out[:, t] = state
+  return out[..., 1:1 + model.nq], out[..., 1 + model.nq:1 + model.nq + model.nv]
 
 
 def follower(spec, qpos, noise=0.0, seed=0):
@@ -185,7 +189,6 @@ def follower(spec, qpos, noise=0.0, seed=0):
   plans = [PLANS[spec.family](spec, q[:n]) for q in qpos]
   poses = np.array([[w.q for w in p] for p in plans])                 # [B, waypoints, n]
   tolerance = np.array([[w.tolerance for w in p] for p in plans])
-  grip = np.array([[w.grip for w in p] for p in plans])
   at = np.zeros(len(plans), int)
   rng = np.random.default_rng(seed)
 
@@ -196,7 +199,7 @@ def follower(spec, qpos, noise=0.0, seed=0):
     at[:] += reached
     err = np.where(reached[:, None], poses[rows, at] - q[:, :n], err)
     err[:, 0] = wrap(err[:, 0])
-    ctrl = np.c_[KP * err - KD * v[:, :n], np.repeat(grip[rows, at][:, None], spec.n_extra_actions, 1)]
+    ctrl = KP * err - KD * v[:, :n]
     ctrl += noise * rng.standard_normal(ctrl.shape)
     return np.clip(ctrl, -1.0, 1.0)
   return controller
@@ -234,27 +237,12 @@ def test_the_oracle_survives_action_noise(task):
   assert (steps > 0).mean() >= 0.95, f"{task}: with noise {NOISE} the oracle succeeded on {(steps > 0).mean():.1%}"
 
 
-def free_rollouts(spec, actions, qpos, qvel):
-  """Open-loop episodes from the resets (mujoco.rollout on all cores): (qpos, qvel) [B, T, nq]."""
-  model = mujoco.MjModel.from_xml_string(spec.mjcf())
-  data = mujoco.MjData(model)
-  full = mujoco.mjtState.mjSTATE_FULLPHYSICS
-  start = np.empty((len(qpos), mujoco.mj_stateSize(model, full)))
-  for i, (q, v) in enumerate(zip(qpos, qvel)):
-    data.qpos[:], data.qvel[:] = q, v
-    mujoco.mj_getState(model, data, start[i], full)
-  control = np.repeat(actions, FRAME_SKIP, axis=1)   # one control held for a control step's substeps
-  state, _ = mj_rollout.rollout(model, data, start, control)
-  state = state[:, FRAME_SKIP - 1::FRAME_SKIP]
-  return state[..., 1:1 + model.nq], state[..., 1 + model.nq:1 + model.nq + model.nv]
-
-
 def free_rates(task):
   """Success rates of zero and of uniform random actions over FREE_EPISODES episodes each."""
   spec = envs.parse_task(task)
   qpos, qvel = resets(spec, FREE_EPISODES, seed=1)
   shape = (FREE_EPISODES, spec.episode_length, spec.action_size)
-  return {name: (success_steps(spec, *free_rollouts(spec, actions, qpos, qvel)) > 0).mean()
+  return {name: (success_steps(spec, *run(spec, qpos, qvel, lambda t, q, v: actions[:, t])) > 0).mean()
           for name, actions in (("zero", np.zeros(shape)), ("random", np.random.default_rng(0).uniform(-1, 1, shape)))}
 
 

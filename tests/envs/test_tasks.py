@@ -23,7 +23,8 @@ def _variant(family: str, **attributes):
 
 @pytest.mark.parametrize("attributes,match", [
     ({"n_extras": 0}, r"extras\(\) has shape \(4,\) .* n_extras = 0"),
-    ({"n_extra_actions": 0}, "set n_extra_actions to 1"),
+    ({"n_reflex_controls": 0}, r"n_extra_actions \(those the agent drives\) \+ n_reflex_controls .* must be 1"),
+    ({"n_extra_actions": 1}, r"n_extra_actions .* must be 1"),
     ({"initial_state": lambda self, key: (jnp.zeros(self.n_links), jnp.zeros(self.n_links))},
      "initial_state must return the whole model's qpos"),
 ])
@@ -61,7 +62,7 @@ def test_mjcf_compiles_with_equal_reach_split_evenly(name):
   task = envs.parse_task(name)
   model = mujoco.MjModel.from_xml_string(task.mjcf())
   n = task.n_links
-  assert model.nu == task.action_size
+  assert model.nu == task.action_size + task.n_reflex_controls
   lengths = [model.geom(f"link{i}").size[1] * 2 for i in range(n)]   # capsule half-length
   np.testing.assert_allclose(lengths, [0.4 / n] * n, rtol=1e-6)
   # Arm joints come first, as the observation and the action layout assume.
@@ -138,7 +139,26 @@ def test_grasp_hold_needs_the_fingers_on_the_ball():
     mujoco.mj_step(model, data)
   assert HOLD_CLOSURE < data.qpos[2] < 0.03, data.qpos[2]                        # stalled on the ball
   assert bool(task.held(jnp.asarray(data.qpos)))
-  assert task.revision == 5
+  assert task.revision == 6
+
+
+def test_the_gripper_closes_by_reflex_deep_in_the_mouth():
+  """Revision 6: the action is the arm's torques (clipped), and the task appends the gripper's
+  command: +1 while the ball's centre is between the fingers and under REFLEX_DEPTH in from the
+  palm, -1 at the fingertips, outside the fingers, or outside a closed finger."""
+  from envs.grasp import REFLEX_DEPTH
+  task = envs.parse_task("grasp-3")
+  assert task.action_size == 3 and task.n_reflex_controls == 1
+  action = jnp.array([0.5, -2.0, 0.25])
+  gripper = lambda finger, local: float(task.controls(_grasp_qpos(task, finger, local), jnp.clip(action, -1, 1))[-1])
+  np.testing.assert_array_equal(task.controls(_grasp_qpos(task, 0.0, (0.02, 0.0)), jnp.clip(action, -1, 1))[:3],
+                                [0.5, -1.0, 0.25])
+  assert gripper(0.0, (0.02, 0.0)) == 1.0                        # in the mouth, 2 cm deep: close
+  assert gripper(0.02, (0.02, 0.01)) == 1.0                      # closing on it: keep closing
+  assert gripper(0.0, (REFLEX_DEPTH + 0.005, 0.0)) == -1.0       # at the fingertips: stay open
+  assert gripper(0.0, (0.02, 0.04)) == -1.0                      # beside the fixed finger
+  assert gripper(0.04, (0.022, -0.026)) == -1.0                  # outside the closed finger: open
+  assert gripper(0.0, (-0.03, 0.0)) == -1.0                      # behind the palm
 
 
 def test_grasp_starts_on_one_side_of_the_ball():

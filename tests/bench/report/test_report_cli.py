@@ -154,6 +154,11 @@ def test_readme_headline_is_of_mujoco_else_of_the_backend_with_the_most_cells(tm
   study(tmp_path, {"mtac": 0.9}, backend="mjx", episodes_per_task=3000)
   study(tmp_path, {"mtac": 0.9, "a2c": 0.4}, backend="warp", episodes_per_task=3000)
   assert "on `warp`" in markdown.readme_headline(load(tmp_path, say=False))   # 6 cells against mjx's 3
+  study(tmp_path, {"mtac": 0.9, "a2c": 0.4}, backend="mjx", episodes_per_task=3000)   # a tie, 6 cells each
+  study(tmp_path / "w", {"mtac": 0.9, "a2c": 0.4}, backend="warp", episodes_per_task=3000, share_world=True)
+  for f in (tmp_path / "w" / "runs").iterdir():   # warp in one world beside warp in three: the README's
+    f.rename(tmp_path / "runs" / f"world_{f.name}")
+  assert "on `warp (one world)`" in markdown.readme_headline(load(tmp_path, say=False))
   study(tmp_path, {"a2c": 0.4}, backend="mujoco", episodes_per_task=3000)
   assert "on `mujoco`" in markdown.readme_headline(load(tmp_path, say=False))
 
