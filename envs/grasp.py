@@ -129,10 +129,9 @@ class GraspSpec(TaskSpec):
 
   def controls(self, qpos, action):
     """The arm's motors from the action; the gripper's by reflex: closing while the ball lies
-    between the fingers, opening otherwise (revision 6; envs/README.md says why)."""
-    tip, heading = self.tip(qpos)
-    depth = jnp.dot(self.ball(qpos) - tip, jnp.stack([jnp.cos(heading), jnp.sin(heading)]))
-    close = self.between(qpos) & (depth < REFLEX_DEPTH)
+    between the fingers less than REFLEX_DEPTH in from the palm, opening otherwise (revision 6;
+    envs/README.md says why)."""
+    close = self.between(qpos) & (self.in_palm(qpos)[0] < REFLEX_DEPTH)
     return jnp.concatenate([action, jnp.where(close, 1.0, -1.0)[None]])
 
   def held(self, qpos):
@@ -140,17 +139,21 @@ class GraspSpec(TaskSpec):
     return self.between(qpos) & (qpos[self.n_links] > HOLD_CLOSURE)
 
   def between(self, qpos):
-    """The ball's centre between the fingers where they are, in the palm's frame."""
-    tip, heading = self.tip(qpos)
-    dx, dy = self.ball(qpos) - tip
-    c, s = jnp.cos(heading), jnp.sin(heading)
-    local_x, local_y = c * dx + s * dy, -s * dx + c * dy
+    """The ball's centre between the fingers where they are."""
+    local_x, local_y = self.in_palm(qpos)
     # Between the fingers as they are now: the sliding one moves from y = -HALF_WIDTH towards
     # the fixed one at +HALF_WIDTH, so the open gripper's band would also admit a ball pushed
     # along the outside of a closed finger.
     finger = qpos[self.n_links]
     return ((local_x > 0) & (local_x < FINGER_LENGTH + BALL_RADIUS / 3)
             & (local_y > -HALF_WIDTH + finger) & (local_y < HALF_WIDTH))
+
+  def in_palm(self, qpos):
+    """The ball's centre in the palm's frame (x along the fingers, y towards the fixed one)."""
+    tip, heading = self.tip(qpos)
+    dx, dy = self.ball(qpos) - tip
+    c, s = jnp.cos(heading), jnp.sin(heading)
+    return c * dx + s * dy, -s * dx + c * dy
 
   def approach_error(self, qpos):
     """The gripper's heading less the radial direction to the ball (rad, in [-pi, pi))."""
