@@ -161,9 +161,10 @@ def resets(spec, count, seed=0):
 
 
 def run(spec, qpos, qvel, controller, steps=None):
-  """Every reset's episode on MuJoCo C, closed loop: at each control step the controller's action,
-  then the task's own controls from it (`TaskSpec.controls`: the clip, Grasp's reflex), held for the
-  step's substeps (mujoco.rollout over the batch). (qpos, qvel) after each control step, [B, T, nq]."""
+  """Every reset's episode on MuJoCo C, closed loop, as the env steps it: at each control step the
+  controller's action, clipped, and the task's own controls from it (`TaskSpec.controls`: Grasp's
+  reflex), held for the step's substeps (mujoco.rollout over the batch). (qpos, qvel) after each
+  control step, [B, T, nq]."""
   model = mujoco.MjModel.from_xml_string(spec.mjcf())
   data = mujoco.MjData(model)
   full = mujoco.mjtState.mjSTATE_FULLPHYSICS
