@@ -158,15 +158,11 @@ def _in_background(compile_) -> concurrent.futures.Future:
   future = concurrent.futures.Future()
 
   def run():
-    hits = _CacheHits()
-    hits.start()
     try:
-      with _COMPILES:
+      with _CacheHits() as hits, _COMPILES:
         future.set_result((compile_(), hits.hits > 0))
     except BaseException as e:
       future.set_exception(e)
-    finally:
-      hits.stop()
   threading.Thread(target=run, name="compile", daemon=True).start()
   return future
 
@@ -277,33 +273,31 @@ def _run(job, prepared: Prepared, out_dir, ckpt, resume, progress, done) -> list
   bar = _progress_bar(job, total=n_chunks * chunk, initial=len(logs) * chunk, enabled=progress)
   chunk_s = []   # this session's chunks' wall times: where a run's time went, chunk by chunk
   writer = checkpoint.Writer()
-  cache = _CacheHits()
   try:
-    cache.start()
-    run_chunk = loaded = None
-    while len(logs) < n_chunks:
-      t0 = time.perf_counter()   # the first chunk's time includes waiting for its compile
-      if run_chunk is None:
-        run_chunk, loaded = prepared.program()
-      state, chunk_logs = run_chunk(state)
-      chunk_logs = jax.device_get(chunk_logs)
-      chunk_s.append(time.perf_counter() - t0)
-      if compile_s is None:   # with the tracing done ahead, as a jitted first call's time holds it
-        compile_s = chunk_s[0] + prepared.traced_s
-      logs.append(chunk_logs)
-      done[0] = len(logs) * chunk
-      if len(logs) < n_chunks:   # every run can be resumed after a kill (--resume)
-        writer.submit(ckpt, state, logs, {
-            "chunks_done": len(logs), "run_id": job.run_id, "commits": commits,
-            "updates_done": len(logs) * chunk, "updates": n_chunks * chunk,
-            "sources": sources, "cards": cards, "session_devices": session_devices,
-            "sessions": earlier["sessions"] + 1, "last_source": source, "last_commit": commit,
-            "software": software, "job": job_description(job), "command": results.command_line(),
-            "wall_s": earlier["wall_s"] + time.perf_counter() - started})
-      bar.set_postfix(_postfix(job, chunk_logs), refresh=False)
-      bar.update(chunk)
+    with _CacheHits() as cache:
+      run_chunk = loaded = None
+      while len(logs) < n_chunks:
+        t0 = time.perf_counter()   # the first chunk's time includes waiting for its compile
+        if run_chunk is None:
+          run_chunk, loaded = prepared.program()
+        state, chunk_logs = run_chunk(state)
+        chunk_logs = jax.device_get(chunk_logs)
+        chunk_s.append(time.perf_counter() - t0)
+        if compile_s is None:   # with the tracing done ahead, as a jitted first call's time holds it
+          compile_s = chunk_s[0] + prepared.traced_s
+        logs.append(chunk_logs)
+        done[0] = len(logs) * chunk
+        if len(logs) < n_chunks:   # every run can be resumed after a kill (--resume)
+          writer.submit(ckpt, state, logs, {
+              "chunks_done": len(logs), "run_id": job.run_id, "commits": commits,
+              "updates_done": len(logs) * chunk, "updates": n_chunks * chunk,
+              "sources": sources, "cards": cards, "session_devices": session_devices,
+              "sessions": earlier["sessions"] + 1, "last_source": source, "last_commit": commit,
+              "software": software, "job": job_description(job), "command": results.command_line(),
+              "wall_s": earlier["wall_s"] + time.perf_counter() - started})
+        bar.set_postfix(_postfix(job, chunk_logs), refresh=False)
+        bar.update(chunk)
   finally:   # the write in flight lands before the run's results, its checkpoint's removal or its interrupt message
-    cache.stop()
     writer.close()
   bar.close()
   failure = np.asarray(state.failure)   # [seeds, algos]
@@ -426,11 +420,12 @@ class _CacheHits:
     if event == "/jax/compilation_cache/cache_hits" and threading.current_thread() is self._thread:
       self.hits += 1
 
-  def start(self):
+  def __enter__(self) -> "_CacheHits":
     self._thread = threading.current_thread()
     jax.monitoring.register_event_listener(self._count)
+    return self
 
-  def stop(self):
+  def __exit__(self, *_):
     jax.monitoring.unregister_event_listener(self._count)
 
 

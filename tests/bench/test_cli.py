@@ -269,15 +269,13 @@ for key, value in (("jax_compilation_cache_dir", sys.argv[1]), ("jax_persistent_
                    ("jax_persistent_cache_min_entry_size_bytes", 0)):
   jax.config.update(key, value)
 from bench.run.train import _CacheHits
-cache = _CacheHits()
-cache.start()
 x = np.ones(3, np.float32)
-jax.jit(lambda x: x * 2 + 1)(x).block_until_ready()   # compiled, and stored
-first = cache.hits
-jax.clear_caches()                                     # as a new process would be
-jax.jit(lambda x: x * 2 + 1)(x).block_until_ready()   # loaded
-second = cache.hits
-cache.stop()
+with _CacheHits() as cache:
+  jax.jit(lambda x: x * 2 + 1)(x).block_until_ready()   # compiled, and stored
+  first = cache.hits
+  jax.clear_caches()                                     # as a new process would be
+  jax.jit(lambda x: x * 2 + 1)(x).block_until_ready()   # loaded
+  second = cache.hits
 jax.clear_caches()
 jax.jit(lambda x: x * 2 + 1)(x).block_until_ready()   # loaded, no longer counted
 print(first, second, cache.hits)
