@@ -99,8 +99,6 @@ class Run:
   nonfinite: tuple                  # the NaN guard's records
   curves: Mapping                   # task -> Curves
   command: str = ""
-  wall_s: float | None = None       # the training program's wall time over its sessions
-  together: tuple[str, ...] = ()    # the algorithms of that program (one wall time for all)
   created: str = ""                 # when the results file was written (ISO 8601, UTC)
   timing: Mapping = dataclasses.field(default_factory=lambda: MappingProxyType({}))   # the file's `timing` (where the time went)
 
@@ -135,9 +133,18 @@ class Run:
                task_revisions=MappingProxyType({t: (doc.get("task_revisions") or {}).get(t, 1) for t in tasks}),
                nonfinite=tuple(doc.get("nonfinite") or ()),
                curves=MappingProxyType({t: Curves.from_doc(doc["curves"][t]) for t in tasks if t in doc.get("curves", {})}),
-               command=doc.get("command", ""), wall_s=(doc.get("timing") or {}).get("wall_s"),
-               together=tuple((doc.get("timing") or {}).get("trained_together") or (doc["algo"],)),
-               created=doc.get("created", ""), timing=MappingProxyType(dict(doc.get("timing") or {})))
+               command=doc.get("command", ""), created=doc.get("created", ""),
+               timing=MappingProxyType(dict(doc.get("timing") or {})))
+
+  @property
+  def wall_s(self) -> float | None:
+    """The training program's wall time over its sessions."""
+    return self.timing.get("wall_s")
+
+  @property
+  def together(self) -> tuple[str, ...]:
+    """The algorithms of that program (one wall time for all)."""
+    return tuple(self.timing.get("trained_together") or (self.algo,))
 
   @property
   def program(self) -> str:
